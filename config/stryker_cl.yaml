@@ -1,0 +1,83 @@
+# terrain_soil parameters: the Stryker 8x8 ICV (paper Table 1) on USCS CL soil of the
+# Ethan Allen Firing Range terrain code (paper Table 2). A ROS 2 parameters file:
+#   terrain_soil_node --ros-args --params-file config/stryker_cl.yaml
+# Values not in the paper carry their source or calibration in their comment.
+# Generated from the schema: python -m terrain_soil.params --yaml > config/stryker_cl.yaml
+terrain_soil:
+  ros__parameters:
+    # Rate of the model step and of the all-wheel outputs [Hz]
+    update_rate_hz: 100.0
+    # Rate of the per-wheel WrenchStamped outputs, at most update_rate_hz [Hz]
+    wrench_rate_hz: 100.0
+    # Rate of the soil-map PointCloud2 [Hz]
+    map_rate_hz: 1.0
+    # Radius around the vehicle covered by the soil map [m]
+    map_radius_m: 6.0
+    # Inputs older than this give zero forces and a diagnostics warning [s]
+    stale_input_timeout_s: 0.5
+    # Odometry speeds above this are rejected as absurd [m/s]
+    max_plausible_speed_m_s: 40.0
+    vehicle:
+      # Vehicle weight, shared equally by the wheels (Table 1) [kN]
+      weight_kn: 169.0
+      # Top speed of the vehicle, caps the reported turning speed (paper 4.1) [m/s]
+      max_speed_m_s: 27.0
+      # Tire diameter (Table 1) [m]
+      tire_diameter_m: 1.118
+      # Tire section width (Table 1) [m]
+      tire_width_m: 0.279
+      # Tire section height (Table 1) [m]
+      tire_section_height_m: 0.552
+      # Tire deflection on soil; not in the paper: 11 % of the section height, a cross-country CTIS setting for 12.00R20 tires [m]
+      tire_deflection_m: 0.06
+      # Wheel names, axle 1 at the front, l/r side [-]
+      wheel_names: ["wheel_1l", "wheel_1r", "wheel_2l", "wheel_2r", "wheel_3l", "wheel_3r", "wheel_4l", "wheel_4r"]
+      # JointState names of the wheel spin joints, in wheel_names order [-]
+      spin_joint_names: ["wheel_1l_joint", "wheel_1r_joint", "wheel_2l_joint", "wheel_2r_joint", "wheel_3l_joint", "wheel_3r_joint", "wheel_4l_joint", "wheel_4r_joint"]
+      # JointState names of steering joints, '' where a wheel does not steer [-]
+      steer_joint_names: ["", "", "", "", "", "", "", ""]
+      # Wheel positions forward of the base frame (estimated Stryker axle stations) [m]
+      wheel_x_m: [1.95, 1.95, 0.75, 0.75, -0.75, -0.75, -1.95, -1.95]
+      # Wheel positions left of the base frame (track 2.3 m) [m]
+      wheel_y_m: [1.15, -1.15, 1.15, -1.15, 1.15, -1.15, 1.15, -1.15]
+    soil:
+      # Rating cone index, used only by the semi-empirical comparison (Table 2) [kPa]
+      rci_kpa: 552.0
+      # Initial bulk density of the undisturbed soil (Table 2) [g/cm^3]
+      bulk_density_g_cm3: 1.25
+      # Degree of saturation of the soil, S_1 of Eq. 3 (Table 2) [%]
+      saturation_pct: 50.0
+      # Cohesion c (Table 2) [kPa]
+      cohesion_kpa: 27.4
+      # Angle of internal friction phi (Table 2) [deg]
+      friction_angle_deg: 17.0
+      # Shear deformation modulus K (Table 2) [m]
+      shear_modulus_m: 0.1
+      # Rebound constant (Table 2) [g/cm^3]
+      rebound_g_cm3: 0.02
+      # Deformation time constant tau (paper 4.1) [s]
+      time_constant_s: 0.2
+      # Compression index C, density gained per decade of stress (not in the paper; calibrated to its Fig. 5-7 results within the 0.2-0.4 range of Larson et al. 1980 for fine-grained soils) [g/cm^3]
+      compression_index_g_cm3: 0.3
+      # Largest stress the undisturbed soil has carried, sigma_k of Eq. 3: the virgin curve passes through (this stress, bulk density + rebound) at the reference saturation (not in the paper; calibrated) [kPa]
+      preconsolidation_stress_kpa: 35.0
+      # Saturation S_k at which the virgin curve was measured (Eq. 3) [%]
+      reference_saturation_pct: 50.0
+      # S_T of Eq. 3, density change per unit degree of saturation at a given stress (not in the paper; calibrated to its Fig. 8 result) [g/cm^3]
+      saturation_slope_g_cm3: 0.3
+      # Froehlich concentration factor of Eq. 1; 3 is Boussinesq, 4-6 softer soils. 3 uses the exact rectangle solution on the grid, other values integrate Eq. 1 over the patch numerically [-]
+      concentration_factor: 3.0
+    grid:
+      # Horizontal size of a soil column [m]
+      resolution_m: 0.05
+      # Columns along each side of a lazily allocated tile [-]
+      tile_cells: 32
+      # Depths of the bottoms of the soil layers, increasing, the last >= 0.5 [m]
+      layer_bottoms_m: [0.025, 0.075, 0.125, 0.2, 0.3, 0.4, 0.5]
+      # Stress is evaluated out to the patch half-diagonal plus this times the depth of the layer [-]
+      reach_depth_ratio: 1.0
+    model:
+      # Below this wheel speed no compaction resistance force is applied (its power is still counted) [m/s]
+      min_speed_m_s: 0.05
+      # Add the Cerruti stresses of the horizontal tire loads (Eq. 2) [-]
+      cerruti: true

@@ -1,0 +1,42 @@
+"""Packaging of terrain_soil as an ament_python package (colcon) and a pip package."""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = "terrain_soil"
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=find_packages(exclude=["test", "test.*", "benchmarks"]),
+    package_data={package_name: ["py.typed"]},
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+        ("share/" + package_name, ["package.xml"]),
+        ("share/" + package_name + "/config", glob("config/*.yaml")),
+        ("share/" + package_name + "/config/soils", glob("config/soils/*.yaml")),
+        ("share/" + package_name + "/msg_config", glob("msg_config/*")),
+        ("share/" + package_name + "/launch", glob("launch/*.py")),
+    ],
+    install_requires=["setuptools", "numpy", "pyyaml"],
+    extras_require={
+        "tools": ["rosbags>=0.10", "matplotlib"],
+        "test": ["pytest", "rosbags>=0.10", "matplotlib"],
+    },
+    zip_safe=True,
+    maintainer="terrain_soil developers",
+    maintainer_email="terrain_soil@example.com",
+    description="Physics-based deformable-soil resistance for vehicle simulators (ROS 2).",
+    license="Apache-2.0",
+    tests_require=["pytest"],
+    entry_points={
+        "console_scripts": [
+            "terrain_soil_node = terrain_soil.node:main",
+            "terrain_soil_demo_vehicle = terrain_soil.demo_vehicle:main",
+            "terrain-soil-eval = terrain_soil.bag_eval:main",
+            "terrain-soil-paper = terrain_soil.paper:main",
+            "terrain-soil-demo = terrain_soil.demo:main",
+        ],
+    },
+)

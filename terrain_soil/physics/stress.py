@@ -1,0 +1,243 @@
+"""
+Subsurface vertical stress from surface loads (Boussinesq, Cerruti, Holl).
+
+All functions are vectorized over NumPy broadcasting, SI units inside.
+
+References
+----------
+.. [1] Boussinesq, J. (1885). Application des potentiels a l'etude de l'equilibre
+   et du mouvement des solides elastiques. Gauthier-Villars.
+.. [2] Froehlich, O. K. (1934). Druckverteilung im Baugrunde. Springer.
+.. [3] Holl, D. L. (1940). Stress transmission in earths. Proc. Highway Research
+   Board 20, 709-721.
+.. [4] Newmark, N. M. (1935). Simplified computation of vertical pressures in
+   elastic foundations. Univ. Illinois Eng. Exp. Station Circular 24.
+.. [5] Soehne, W. (1958). Fundamentals of pressure distribution and soil
+   compaction under tractor tires. Agricultural Engineering 39, 276-281.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = [
+    "boussinesq_sigma_z",
+    "cerruti_sigma_z",
+    "rectangle_sigma_z",
+    "rectangle_shear_sigma_z",
+]
+
+
+def boussinesq_sigma_z(
+    load_n: ArrayLike,
+    radial_distance_m: ArrayLike,
+    depth_m: ArrayLike,
+    concentration: ArrayLike = 3.0,
+) -> NDArray[np.float64]:
+    """
+    Vertical stress below a vertical point load on a half-space (paper Eq. 1).
+
+    With Froehlich's concentration factor nu the stress is
+    ``nu W / (2 pi z^2) * (1 + (r/z)^2)^(-(nu+2)/2)``; nu = 3 is Boussinesq's
+    elastic solution, 4 to 6 are used for softer agricultural soils [5]. For
+    every nu the stress integrates to W over any horizontal plane.
+
+    Parameters
+    ----------
+    load_n : array_like
+        Vertical point load W, positive downward [N].
+    radial_distance_m : array_like
+        Horizontal distance r from the load to the point [m].
+    depth_m : array_like
+        Depth z of the point below the surface, > 0 [m].
+    concentration : array_like, default 3.0
+        Froehlich concentration factor nu [-].
+
+    Returns
+    -------
+    numpy.ndarray
+        Vertical stress sigma_z, compression positive [Pa].
+
+    References
+    ----------
+    Paper Eq. (1); [1], [2].
+    """
+    w = np.asarray(load_n, dtype=float)
+    r = np.asarray(radial_distance_m, dtype=float)
+    z = np.asarray(depth_m, dtype=float)
+    nu = np.asarray(concentration, dtype=float)
+    ratio2 = (r / z) ** 2
+    return nu * w / (2.0 * np.pi * z**2) * (1.0 + ratio2) ** (-(nu + 2.0) / 2.0)
+
+
+def cerruti_sigma_z(
+    load_n: ArrayLike,
+    x_m: ArrayLike,
+    y_m: ArrayLike,
+    depth_m: ArrayLike,
+) -> NDArray[np.float64]:
+    """
+    Vertical stress below a horizontal point load on a half-space (paper Eq. 2).
+
+    The load acts on the soil along +x at the origin:
+    ``sigma_z = 3 H x z^2 / (2 pi R^5)`` with ``R^2 = x^2 + y^2 + z^2``, which is
+    the paper's ``3/(2 pi) r cos(Theta) / (1 + (r/z)^2)^(5/2) H / z^3``. It is
+    compressive (positive) ahead of the load (x > 0) and tensile behind.
+
+    Parameters
+    ----------
+    load_n : array_like
+        Horizontal point load H applied to the soil along +x [N].
+    x_m, y_m : array_like
+        Horizontal position of the point relative to the load [m].
+    depth_m : array_like
+        Depth z of the point, > 0 [m].
+
+    Returns
+    -------
+    numpy.ndarray
+        Vertical stress sigma_z, compression positive [Pa].
+
+    References
+    ----------
+    Paper Eq. (2); Cerruti, V. (1882), Ricerche intorno all'equilibrio dei
+    corpi elastici isotropi, Atti R. Accad. Lincei 13.
+    """
+    h = np.asarray(load_n, dtype=float)
+    x = np.asarray(x_m, dtype=float)
+    y = np.asarray(y_m, dtype=float)
+    z = np.asarray(depth_m, dtype=float)
+    r2 = x * x + y * y + z * z
+    return 3.0 * h * x * z * z / (2.0 * np.pi * r2**2.5)
+
+
+def _holl_corner(a: NDArray, b: NDArray, z: NDArray) -> NDArray:
+    """Influence of a uniform quarter-plane-corner rectangle a x b at depth z (signed a, b)."""
+    a2 = a * a
+    b2 = b * b
+    z2 = z * z
+    r3 = np.sqrt(a2 + b2 + z2)
+    ab = a * b
+    return (np.arctan(ab / (z * r3)) + ab * z / r3 * (1.0 / (a2 + z2) + 1.0 / (b2 + z2))) / (
+        2.0 * np.pi
+    )
+
+
+def rectangle_sigma_z(
+    pressure_pa: ArrayLike,
+    length_m: ArrayLike,
+    width_m: ArrayLike,
+    x_m: ArrayLike,
+    y_m: ArrayLike,
+    depth_m: ArrayLike,
+) -> NDArray[np.float64]:
+    """
+    Vertical stress below a uniformly loaded rectangle (Boussinesq, exact).
+
+    The rectangle is centred on the origin with its length along x. The stress
+    is the signed superposition of four corner solutions. Holl's form of the
+    corner solution [3] is used,
+    ``I = [atan(ab/(z R)) + ab z / R (1/(a^2+z^2) + 1/(b^2+z^2))] / (2 pi)``
+    with ``R = sqrt(a^2+b^2+z^2)``: its arctan argument is finite and of the sign
+    of ab, so it needs none of the branch correction that Newmark's form [4]
+    needs when m^2 n^2 > m^2 + n^2 + 1, and it is odd in a and b, so points
+    outside the rectangle need no case analysis.
+
+    Parameters
+    ----------
+    pressure_pa : array_like
+        Uniform vertical contact pressure q [Pa].
+    length_m, width_m : array_like
+        Rectangle length along x and width along y [m].
+    x_m, y_m : array_like
+        Horizontal position of the point relative to the rectangle centre [m].
+    depth_m : array_like
+        Depth z of the point, > 0 [m].
+
+    Returns
+    -------
+    numpy.ndarray
+        Vertical stress sigma_z, compression positive [Pa].
+
+    References
+    ----------
+    Paper Eq. (1) integrated over the contact patch; [1], [3], [4].
+    """
+    q = np.asarray(pressure_pa, dtype=float)
+    half_l = 0.5 * np.asarray(length_m, dtype=float)
+    half_b = 0.5 * np.asarray(width_m, dtype=float)
+    x = np.asarray(x_m, dtype=float)
+    y = np.asarray(y_m, dtype=float)
+    z = np.asarray(depth_m, dtype=float)
+    a1, a2 = half_l - x, -half_l - x
+    b1, b2 = half_b - y, -half_b - y
+    influence = (
+        _holl_corner(a1, b1, z)
+        - _holl_corner(a2, b1, z)
+        - _holl_corner(a1, b2, z)
+        + _holl_corner(a2, b2, z)
+    )
+    return q * influence
+
+
+def _cerruti_corner(a: NDArray, b: NDArray, z: NDArray) -> NDArray:
+    """Antiderivative of the Cerruti kernel over a rectangle (signed a, b)."""
+    t2 = a * a + z * z
+    return b / (t2 * np.sqrt(t2 + b * b))
+
+
+def rectangle_shear_sigma_z(
+    shear_pa: ArrayLike,
+    length_m: ArrayLike,
+    width_m: ArrayLike,
+    x_m: ArrayLike,
+    y_m: ArrayLike,
+    depth_m: ArrayLike,
+) -> NDArray[np.float64]:
+    """
+    Vertical stress below a uniform horizontal traction on a rectangle (Cerruti).
+
+    The rectangle is centred on the origin, length along x; the traction acts
+    on the soil along +x. Integrating Eq. (2) over the rectangle in closed form
+    gives ``sigma_z = t z^2 / (2 pi) * sum_corners +- G`` with
+    ``G(a, b) = b / ((a^2 + z^2) sqrt(a^2 + b^2 + z^2))``, where a and b are the
+    distances from the point to the rectangle edges. A traction along y is the
+    same function with x and y (and length and width) exchanged.
+
+    Parameters
+    ----------
+    shear_pa : array_like
+        Uniform horizontal traction on the soil along +x [Pa].
+    length_m, width_m : array_like
+        Rectangle length along x and width along y [m].
+    x_m, y_m : array_like
+        Horizontal position of the point relative to the rectangle centre [m].
+    depth_m : array_like
+        Depth z of the point, > 0 [m].
+
+    Returns
+    -------
+    numpy.ndarray
+        Vertical stress sigma_z, compression positive [Pa].
+
+    References
+    ----------
+    Paper Eq. (2) integrated over the contact patch.
+    """
+    t = np.asarray(shear_pa, dtype=float)
+    half_l = 0.5 * np.asarray(length_m, dtype=float)
+    half_b = 0.5 * np.asarray(width_m, dtype=float)
+    x = np.asarray(x_m, dtype=float)
+    y = np.asarray(y_m, dtype=float)
+    z = np.asarray(depth_m, dtype=float)
+    # a: from the point back to the rear (xi1) and front (xi2) edges of the rectangle.
+    a_rear, a_front = x + half_l, x - half_l
+    b_right, b_left = y + half_b, y - half_b
+    total = (
+        _cerruti_corner(a_front, b_right, z)
+        - _cerruti_corner(a_front, b_left, z)
+        - _cerruti_corner(a_rear, b_right, z)
+        + _cerruti_corner(a_rear, b_left, z)
+    )
+    return t * z * z / (2.0 * np.pi) * total

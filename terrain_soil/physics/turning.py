@@ -1,0 +1,224 @@
+"""
+Lateral force, lateral soil displacement, power and slide-out of a turning tire.
+
+Each tire of a vehicle turning at radius R and speed v must carry its share of
+the centripetal force, ``F_y = W v^2 / (g R)``. The soil supplies it by shear
+at the contact (Eq. 4 with the contact pressure) plus passive bulldozing of the
+rut wall on the outer side of the tire (Eq. 5, wall height = sinkage, face
+length = contact length). Both mobilize with the same ``(1 - exp(-j/K))``, so
+the lateral displacement needed is ``j = -K ln(1 - F_y / F_max)`` and the tire
+slides out when ``F_y`` reaches ``F_max``. The soil under the tire is displaced
+by j while the tire crosses it, in the time ``l / v``, so the lateral power is
+``F_y j v / l``.
+
+References
+----------
+.. [1] Paper Sections 3.2.1-3.2.2 and 4.2, Figs. 9-12.
+.. [2] Wong, J. Y. (2008). Theory of Ground Vehicles, 4th ed., Wiley, Ch. 6
+   (steady-state turning).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from terrain_soil.physics.bulldozing import passive_bulldozing_force
+
+__all__ = [
+    "STANDARD_GRAVITY_M_S2",
+    "lateral_force_demand_n",
+    "lateral_shear_capacity_n",
+    "lateral_bulldozing_capacity_n",
+    "lateral_displacement_m",
+    "lateral_power_w",
+    "max_turning_speed_m_s",
+]
+
+STANDARD_GRAVITY_M_S2 = 9.80665
+
+
+def lateral_force_demand_n(
+    normal_load_n: ArrayLike, speed_m_s: ArrayLike, turn_radius_m: ArrayLike
+) -> NDArray[np.float64]:
+    """
+    Centripetal force one tire must carry, ``W v^2 / (g R)``.
+
+    Parameters
+    ----------
+    normal_load_n : array_like
+        Normal load on the tire W [N].
+    speed_m_s : array_like
+        Travel speed v [m/s].
+    turn_radius_m : array_like
+        Turning radius R, > 0 [m].
+
+    Returns
+    -------
+    numpy.ndarray
+        Lateral force demand [N].
+    """
+    v = np.asarray(speed_m_s, dtype=float)
+    return np.asarray(normal_load_n) * v * v / (STANDARD_GRAVITY_M_S2 * np.asarray(turn_radius_m))
+
+
+def lateral_shear_capacity_n(
+    normal_load_n: ArrayLike,
+    contact_area_m2: ArrayLike,
+    cohesion_pa: ArrayLike,
+    friction_angle_rad: ArrayLike,
+) -> NDArray[np.float64]:
+    """
+    Largest lateral shear force of the contact patch, ``c A + W tan(phi)`` (Eq. 4, j -> inf).
+
+    Parameters
+    ----------
+    normal_load_n : array_like
+        Normal load W [N].
+    contact_area_m2 : array_like
+        Contact area A [m^2].
+    cohesion_pa : array_like
+        Cohesion c [Pa].
+    friction_angle_rad : array_like
+        Angle of internal friction phi [rad].
+
+    Returns
+    -------
+    numpy.ndarray
+        Shear capacity [N].
+
+    References
+    ----------
+    Paper Eq. (4).
+    """
+    return np.asarray(cohesion_pa) * np.asarray(contact_area_m2) + np.asarray(
+        normal_load_n
+    ) * np.tan(friction_angle_rad)
+
+
+def lateral_bulldozing_capacity_n(
+    contact_length_m: ArrayLike,
+    sinkage_m: ArrayLike,
+    unit_weight_n_per_m3: ArrayLike,
+    cohesion_pa: ArrayLike,
+    friction_angle_rad: ArrayLike,
+) -> NDArray[np.float64]:
+    """
+    Passive resistance of the rut wall beside the tire at failure (Eq. 5, b = l, Z = z).
+
+    Parameters
+    ----------
+    contact_length_m : array_like
+        Contact length l, the width of the pushing face [m].
+    sinkage_m : array_like
+        Sinkage z, the height of the wall [m].
+    unit_weight_n_per_m3, cohesion_pa, friction_angle_rad : array_like
+        Soil gamma [N/m^3], c [Pa], phi [rad].
+
+    Returns
+    -------
+    numpy.ndarray
+        Bulldozing capacity [N].
+
+    References
+    ----------
+    Paper Eq. (5), Section 3.2.2 (lateral bulldozing while turning).
+    """
+    return passive_bulldozing_force(
+        contact_length_m, sinkage_m, unit_weight_n_per_m3, cohesion_pa, friction_angle_rad
+    )
+
+
+def lateral_displacement_m(
+    force_demand_n: ArrayLike, capacity_n: ArrayLike, shear_modulus_m: ArrayLike
+) -> NDArray[np.float64]:
+    """
+    Lateral soil displacement that mobilizes a lateral force, ``-K ln(1 - F/F_max)``.
+
+    Parameters
+    ----------
+    force_demand_n : array_like
+        Lateral force to carry, magnitude [N].
+    capacity_n : array_like
+        Shear plus bulldozing capacity F_max [N].
+    shear_modulus_m : array_like
+        Shear deformation modulus K [m].
+
+    Returns
+    -------
+    numpy.ndarray
+        Displacement j [m]; ``inf`` where the demand reaches the capacity (slide-out).
+
+    References
+    ----------
+    Paper Eqs. (4)-(5), Section 3.2.2 ("the lateral displacement can be estimated").
+    """
+    ratio = np.abs(np.asarray(force_demand_n, dtype=float)) / np.asarray(capacity_n, dtype=float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        j = -np.asarray(shear_modulus_m, dtype=float) * np.log1p(-ratio)
+    return np.where(ratio < 1.0, j, np.inf)
+
+
+def lateral_power_w(
+    force_demand_n: ArrayLike,
+    displacement_m: ArrayLike,
+    speed_m_s: ArrayLike,
+    contact_length_m: ArrayLike,
+) -> NDArray[np.float64]:
+    """
+    Power spent displacing the soil laterally, ``F_y j v / l``.
+
+    Parameters
+    ----------
+    force_demand_n : array_like
+        Lateral force carried [N].
+    displacement_m : array_like
+        Lateral displacement j [m].
+    speed_m_s : array_like
+        Travel speed v [m/s].
+    contact_length_m : array_like
+        Contact length l [m].
+
+    Returns
+    -------
+    numpy.ndarray
+        Power [W].
+    """
+    return (
+        np.abs(np.asarray(force_demand_n))
+        * np.asarray(displacement_m)
+        * np.abs(np.asarray(speed_m_s))
+        / np.asarray(contact_length_m)
+    )
+
+
+def max_turning_speed_m_s(
+    turn_radius_m: ArrayLike, capacity_n: ArrayLike, normal_load_n: ArrayLike
+) -> NDArray[np.float64]:
+    """
+    Highest speed at a turning radius before the tires slide out, ``sqrt(g R F_max / W)``.
+
+    Parameters
+    ----------
+    turn_radius_m : array_like
+        Turning radius R [m].
+    capacity_n : array_like
+        Lateral capacity F_max of the tire [N].
+    normal_load_n : array_like
+        Normal load W [N].
+
+    Returns
+    -------
+    numpy.ndarray
+        Maximum speed [m/s].
+
+    References
+    ----------
+    Paper Section 4.2, Fig. 12.
+    """
+    return np.sqrt(
+        STANDARD_GRAVITY_M_S2
+        * np.asarray(turn_radius_m)
+        * np.asarray(capacity_n)
+        / np.asarray(normal_load_n)
+    )

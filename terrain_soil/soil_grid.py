@@ -1,0 +1,285 @@
+"""
+The tiled soil state: columns of layers on a world-fixed horizontal grid.
+
+Columns are ``resolution_m`` square and hold ``n_layers`` layers (bottoms at
+``layer_bottoms_m`` below the undisturbed surface). Each layer element stores
+its bulk density, its plastic density, the largest stress it has carried and
+the time of its last update. The grid is allocated lazily in square tiles of
+``tile_cells`` columns, in one pool that grows by doubling, so memory grows with
+the area driven and not with the extent of the world. Cell indices are int64
+and positions float64, so UTM-sized coordinates (x ~ 4e5 m, y ~ 3e6 m) lose no
+precision.
+
+Each layer keeps its mass: its thickness is ``h0 * rho0 / rho``, so a column's
+mass never changes and its compression is the rut depth.
+
+Elements that leave every wheel's reach relax toward their plastic density
+with the deformation time constant (the rebound after unloading, at zero
+stress). That relaxation is exact and applied lazily, when an element is next
+touched or read, so idle soil costs nothing.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["SoilGrid", "SoilStateError"]
+
+_STATE_FORMAT = 1
+
+
+class SoilStateError(ValueError):
+    """A soil-state file that cannot be loaded into this grid."""
+
+
+class SoilGrid:
+    """
+    Lazily tiled soil columns with layered compaction state.
+
+    Parameters
+    ----------
+    resolution_m : float
+        Column size [m].
+    tile_cells : int
+        Columns along a tile side [-].
+    layer_bottoms_m : sequence of float
+        Depth of each layer's bottom below the undisturbed surface, increasing [m].
+    initial_density_kg_m3 : float
+        Bulk density of undisturbed soil [kg/m^3].
+    initial_max_stress_pa : float
+        Largest stress the undisturbed soil has carried [Pa].
+    """
+
+    def __init__(
+        self,
+        resolution_m: float,
+        tile_cells: int,
+        layer_bottoms_m: list[float] | NDArray,
+        initial_density_kg_m3: float,
+        initial_max_stress_pa: float,
+    ) -> None:
+        self.resolution_m = float(resolution_m)
+        self.tile_cells = int(tile_cells)
+        bottoms = np.asarray(layer_bottoms_m, dtype=float)
+        tops = np.concatenate(([0.0], bottoms[:-1]))
+        self.layer_thickness_m = bottoms - tops
+        self.layer_depth_m = 0.5 * (bottoms + tops)
+        self.layer_bottoms_m = bottoms
+        self.n_layers = len(bottoms)
+        self.initial_density_kg_m3 = float(initial_density_kg_m3)
+        self.initial_max_stress_pa = float(initial_max_stress_pa)
+        self.cells_per_tile = self.tile_cells**2
+        self.column_area_m2 = self.resolution_m**2
+        self._slots: dict[tuple[int, int], int] = {}
+        self._tile_keys: list[tuple[int, int]] = []
+        self._allocate(16)
+
+    # --- storage ------------------------------------------------------------
+    def _allocate(self, capacity: int) -> None:
+        shape = (capacity, self.n_layers, self.cells_per_tile)
+        self.density = np.full(shape, self.initial_density_kg_m3)
+        self.plastic_density = np.full(shape, self.initial_density_kg_m3)
+        self.max_stress = np.full(shape, self.initial_max_stress_pa)
+        self.last_update_s = np.zeros(shape)
+        self.scratch = np.zeros(shape, dtype=np.int64)
+
+    def _grow(self) -> None:
+        old = (self.density, self.plastic_density, self.max_stress, self.last_update_s)
+        n = old[0].shape[0]
+        self._allocate(2 * n)
+        for new, prev in zip(
+            (self.density, self.plastic_density, self.max_stress, self.last_update_s), old
+        ):
+            new[:n] = prev
+
+    @property
+    def n_tiles(self) -> int:
+        """Number of allocated tiles."""
+        return len(self._tile_keys)
+
+    @property
+    def memory_bytes(self) -> int:
+        """Bytes held by the soil state pool."""
+        return sum(a.nbytes for a in (self.density, self.plastic_density, self.max_stress,
+                                      self.last_update_s, self.scratch))
+
+    def tile_slot(self, tile_x: int, tile_y: int) -> int:
+        """Slot of a tile in the pool, allocating it (undisturbed soil) if new."""
+        key = (tile_x, tile_y)
+        slot = self._slots.get(key)
+        if slot is None:
+            slot = len(self._tile_keys)
+            if slot == self.density.shape[0]:
+                self._grow()
+            self._slots[key] = slot
+            self._tile_keys.append(key)
+        return slot
+
+    def cell_of(self, x_m: NDArray, y_m: NDArray) -> tuple[NDArray, NDArray]:
+        """Integer column indices (int64) of world positions."""
+        return (
+            np.floor(np.asarray(x_m) / self.resolution_m).astype(np.int64),
+            np.floor(np.asarray(y_m) / self.resolution_m).astype(np.int64),
+        )
+
+    def flat_index(
+        self, slot: NDArray, layer: NDArray, cell_x: NDArray, cell_y: NDArray
+    ) -> NDArray:
+        """Index into the raveled state arrays of element (slot, layer, column)."""
+        t = self.tile_cells
+        return (slot * self.n_layers + layer) * self.cells_per_tile + (cell_y % t) * t + (
+            cell_x % t
+        )
+
+    # --- lazy relaxation ------------------------------------------------------
+    def relax_to(self, index: NDArray, now_s: float, time_constant_s: float) -> None:
+        """Apply the zero-stress rebound since each element's last update, up to ``now_s``."""
+        rho = self.density.reshape(-1)
+        plastic = self.plastic_density.reshape(-1)
+        last = self.last_update_s.reshape(-1)
+        decay = np.exp(-(now_s - last[index]) / time_constant_s)
+        rho[index] = plastic[index] + (rho[index] - plastic[index]) * decay
+        last[index] = now_s
+
+    def relax_all(self, now_s: float, time_constant_s: float) -> None:
+        """Bring every allocated element up to ``now_s`` (before reading or saving)."""
+        n = self.n_tiles
+        if n == 0:
+            return
+        sl = np.s_[:n]
+        decay = np.exp(-(now_s - self.last_update_s[sl]) / time_constant_s)
+        self.density[sl] = self.plastic_density[sl] + (
+            self.density[sl] - self.plastic_density[sl]
+        ) * decay
+        self.last_update_s[sl] = now_s
+
+    # --- derived quantities ---------------------------------------------------
+    def compression_m(self, density: NDArray, layer: NDArray) -> NDArray:
+        """Thickness lost by elements of the given layers at the given densities [m]."""
+        return self.layer_thickness_m[layer] * (1.0 - self.initial_density_kg_m3 / density)
+
+    def columns(self) -> dict[str, NDArray]:
+        """
+        Every allocated column: centre position, rut depth and layer densities.
+
+        Returns
+        -------
+        dict
+            ``x_m``, ``y_m`` (float64, column centres), ``rut_depth_m`` (>= 0 where
+            the soil was compressed), ``density_kg_m3`` (columns x layers).
+        """
+        n = self.n_tiles
+        t = self.tile_cells
+        if n == 0:
+            empty = np.zeros(0)
+            return {"x_m": empty, "y_m": empty, "rut_depth_m": empty,
+                    "density_kg_m3": np.zeros((0, self.n_layers))}
+        keys = np.asarray(self._tile_keys, dtype=np.int64)
+        local = np.arange(self.cells_per_tile)
+        cx = (keys[:, 0:1] * t + local[None, :] % t).ravel()
+        cy = (keys[:, 1:2] * t + local[None, :] // t).ravel()
+        dens = self.density[:n].transpose(0, 2, 1).reshape(-1, self.n_layers)
+        rut = (self.layer_thickness_m[None, :] * (1.0 - self.initial_density_kg_m3 / dens)).sum(1)
+        return {
+            "x_m": (cx + 0.5) * self.resolution_m,
+            "y_m": (cy + 0.5) * self.resolution_m,
+            "rut_depth_m": rut,
+            "density_kg_m3": dens,
+        }
+
+    def column_mass_kg(self) -> NDArray:
+        """Mass of every allocated column, from density times current layer thickness [kg]."""
+        cols = self.columns()
+        dens = cols["density_kg_m3"]
+        thickness = self.layer_thickness_m[None, :] * self.initial_density_kg_m3 / dens
+        return (dens * thickness).sum(1) * self.column_area_m2
+
+    # --- persistence -------------------------------------------------------------
+    def _signature(self) -> NDArray:
+        return np.concatenate(([self.resolution_m, self.tile_cells, self.initial_density_kg_m3],
+                               self.layer_bottoms_m))
+
+    def save(self, path: str | Path, now_s: float, time_constant_s: float) -> None:
+        """
+        Write the soil state to ``path`` atomically (a temporary file, then a rename).
+
+        Parameters
+        ----------
+        path : str or Path
+            Destination ``.npz`` file.
+        now_s : float
+            Model time; elements are relaxed to it first.
+        time_constant_s : float
+            Deformation time constant for that relaxation [s].
+        """
+        self.relax_all(now_s, time_constant_s)
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        n = self.n_tiles
+        fd, tmp = tempfile.mkstemp(prefix=path.name, suffix=".tmp", dir=path.parent)
+        try:
+            with os.fdopen(fd, "wb") as handle:
+                np.savez_compressed(
+                    handle,
+                    format=np.array(_STATE_FORMAT),
+                    signature=self._signature(),
+                    tile_keys=np.asarray(self._tile_keys, dtype=np.int64).reshape(-1, 2),
+                    density=self.density[:n],
+                    plastic_density=self.plastic_density[:n],
+                    max_stress=self.max_stress[:n],
+                )
+                handle.flush()
+                os.fsync(handle.fileno())
+            os.replace(tmp, path)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+
+    def load(self, path: str | Path, now_s: float) -> None:
+        """
+        Replace the soil state by the one saved in ``path``; the ruts come back exactly.
+
+        Raises
+        ------
+        SoilStateError
+            When the file is missing, unreadable, or was saved by a grid of another
+            resolution, tile size, initial density or layering.
+        """
+        path = Path(path)
+        try:
+            with np.load(path) as data:
+                arrays = {k: data[k] for k in data.files}
+        except FileNotFoundError as err:
+            raise SoilStateError(f"soil state file {path} does not exist") from err
+        except (OSError, ValueError, EOFError) as err:
+            raise SoilStateError(f"soil state file {path} is not a terrain_soil state: {err}") from err
+        needed = {"format", "signature", "tile_keys", "density", "plastic_density", "max_stress"}
+        if not needed <= set(arrays):
+            raise SoilStateError(f"soil state file {path} lacks {sorted(needed - set(arrays))}")
+        sig = arrays["signature"]
+        if sig.shape != self._signature().shape or not np.allclose(sig, self._signature()):
+            raise SoilStateError(
+                f"soil state file {path} was saved with another grid (resolution, tile size, "
+                "density or layers); load it with the parameters it was saved with"
+            )
+        keys = [tuple(int(v) for v in k) for k in arrays["tile_keys"]]
+        capacity = max(16, 1 << max(len(keys) - 1, 0).bit_length())
+        self._slots = {k: i for i, k in enumerate(keys)}
+        self._tile_keys = list(keys)
+        self._allocate(capacity)
+        n = len(keys)
+        self.density[:n] = arrays["density"]
+        self.plastic_density[:n] = arrays["plastic_density"]
+        self.max_stress[:n] = arrays["max_stress"]
+        self.last_update_s[:n] = now_s
+
+    def reset(self) -> None:
+        """Forget every tile: undisturbed soil everywhere."""
+        self._slots = {}
+        self._tile_keys = []
+        self._allocate(16)
