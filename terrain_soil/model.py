@@ -110,18 +110,17 @@ class WheelStates:
 
     def as_arrays(self, n: int) -> tuple[NDArray, ...]:
         """The fields as float64 arrays of length n; raises ModelError otherwise."""
-        out = []
-        for name in ("x_m", "y_m", "heading_rad", "vx_m_s", "vy_m_s", "spin_rad_s",
-                     "yaw_rate_rad_s"):
-            arr = np.asarray(getattr(self, name), dtype=np.float64)
-            if arr.shape == ():
-                arr = np.full(n, float(arr))
-            if arr.shape != (n,):
-                raise ModelError(f"wheel state {name} has shape {arr.shape}, expected ({n},)")
-            if not np.all(np.isfinite(arr)):
-                raise ModelError(f"wheel state {name} is not finite: {arr}")
-            out.append(arr)
-        return tuple(out)
+        names = ("x_m", "y_m", "heading_rad", "vx_m_s", "vy_m_s", "spin_rad_s", "yaw_rate_rad_s")
+        try:
+            table = np.array([np.broadcast_to(np.asarray(getattr(self, k), dtype=np.float64), (n,))
+                              for k in names])
+        except ValueError as err:
+            shapes = {k: np.shape(getattr(self, k)) for k in names}
+            raise ModelError(f"wheel states must have one entry per wheel ({n}), got {shapes}") from err
+        if not np.isfinite(table).all():
+            bad = [k for k, row in zip(names, table) if not np.isfinite(row).all()]
+            raise ModelError(f"wheel states not finite: {', '.join(bad)}")
+        return tuple(table)
 
 
 def wheel_states_from_vehicle(
@@ -217,15 +216,84 @@ class StepResult:
         return np.array([getattr(self, f) for f in VEHICLE_FIELDS], dtype=np.float64)
 
 
-@dataclass(frozen=True)
+@dataclass
 class _Stencil:
-    """Element offsets (relative to the patch-centre cell) within reach of one patch shape."""
+    """
+    Elements (relative to the patch-centre cell) within reach of one patch shape.
+
+    Arrays are padded to ``capacity`` entries; padding repeats the first element
+    with ``valid`` = 0 so that it adds nothing.
+    """
 
     dx: NDArray
     dy: NDArray
     layer: NDArray
     depth_m: NDArray
+    offset_x_m: NDArray
+    offset_y_m: NDArray
+    valid: NDArray
+    size: int
     half_extent_cells: int
+
+    def padded(self, capacity: int) -> _Stencil:
+        """This stencil padded to ``capacity`` entries."""
+        extra = capacity - len(self.dx)
+        if extra <= 0:
+            return self
+
+        def pad(a: NDArray, value: Any = None) -> NDArray:
+            return np.concatenate((a, np.full(extra, a[0] if value is None else value, a.dtype)))
+
+        return _Stencil(pad(self.dx), pad(self.dy), pad(self.layer), pad(self.depth_m),
+                        pad(self.offset_x_m), pad(self.offset_y_m), pad(self.valid, 0.0),
+                        self.size, self.half_extent_cells)
+
+
+_PAD_QUANTUM = 256
+
+
+@dataclass(frozen=True)
+class _StencilSet:
+    """The stencils of all wheels stacked into (wheels, elements) arrays."""
+
+    dx: NDArray
+    dy: NDArray
+    layer: NDArray
+    depth_m: NDArray
+    offset_x_m: NDArray
+    offset_y_m: NDArray
+    valid: NDArray
+    half_extent_cells: NDArray
+    thickness_m: NDArray
+
+    @classmethod
+    def stack(cls, stencils: list[_Stencil], layer_thickness_m: NDArray) -> _StencilSet:
+        capacity = max(len(st.dx) for st in stencils)
+        sts = [st.padded(capacity) for st in stencils]
+        layer = np.stack([st.layer for st in sts])
+        return cls(
+            dx=np.stack([st.dx for st in sts]),
+            dy=np.stack([st.dy for st in sts]),
+            layer=layer,
+            depth_m=np.stack([st.depth_m for st in sts]),
+            offset_x_m=np.stack([st.offset_x_m for st in sts]),
+            offset_y_m=np.stack([st.offset_y_m for st in sts]),
+            valid=np.stack([st.valid for st in sts]),
+            half_extent_cells=np.array([st.half_extent_cells for st in sts]),
+            thickness_m=layer_thickness_m[layer],
+        )
+
+
+@dataclass(frozen=True)
+class _Topology:
+    """Flat element index of every (wheel, stencil entry) pair and its de-duplication."""
+
+    elem: NDArray
+    rep: NDArray
+    unique: NDArray
+    u_elem: NDArray
+    inverse: NDArray
+    u_volume_factor: NDArray
 
 
 class TerrainModel:
@@ -246,6 +314,8 @@ class TerrainModel:
         self._configure(params)
         self._grid = self._new_grid()
         self._stencils: dict[tuple[int, int], _Stencil] = {}
+        self._stack_key: tuple[bytes, bytes] | None = None
+        self._topology_key: tuple[Any, ...] | None = None
         self.reset()
 
     # --- construction ---------------------------------------------------------
@@ -334,6 +404,9 @@ class TerrainModel:
         new = self._params.replace(changes)
         self._params = new
         self._configure(new)
+        # Stencils depend on the tire width.
+        self._stencils.clear()
+        self._stack_key = None
 
     def reset(self) -> None:
         """Undisturbed soil, zero energies, model time 0."""
@@ -386,13 +459,19 @@ class TerrainModel:
             dy.append(gy[keep])
             layer.append(np.full(int(keep.sum()), k))
         lay = np.concatenate(layer).astype(np.int64)
+        sdx = np.concatenate(dx).astype(np.int64)
+        sdy = np.concatenate(dy).astype(np.int64)
         st = _Stencil(
-            dx=np.concatenate(dx).astype(np.int64),
-            dy=np.concatenate(dy).astype(np.int64),
+            dx=sdx,
+            dy=sdy,
             layer=lay,
-            depth_m=grid.layer_depth_m[lay],
+            depth_m=grid.layer_depth_m[lay].astype(np.float32),
+            offset_x_m=(sdx * res).astype(np.float32),
+            offset_y_m=(sdy * res).astype(np.float32),
+            valid=np.ones(len(lay), dtype=np.float32),
+            size=len(lay),
             half_extent_cells=m,
-        )
+        ).padded(-(-len(lay) // _PAD_QUANTUM) * _PAD_QUANTUM)
         self._stencils[key] = st
         return st
 
@@ -454,122 +533,143 @@ class TerrainModel:
         pcx = x + offset * c
         pcy = y + offset * s
 
-        # Elements in reach of every wheel, one stencil per (heading, length) bin.
+        # Elements in reach of every wheel, one stencil per (heading, length) bin, as
+        # (wheels, elements) arrays so that per-wheel values broadcast as columns.
         hbin = (np.mod(heading, math.pi) // _HEADING_BIN_RAD).astype(np.int64) % int(
             round(math.pi / _HEADING_BIN_RAD)
         )
         lbin = np.ceil(length / _LENGTH_QUANTUM_M).astype(np.int64)
-        stencils = [self._stencil(int(hbin[w]), int(lbin[w])) for w in range(n)]
-        sizes = np.array([len(st.dx) for st in stencils])
-        wid = np.repeat(np.arange(n), sizes)
+        st = self._stencil_set(hbin, lbin)
+        layer = st.layer
+        depth = st.depth_m
+        valid = st.valid
         ccx, ccy = grid.cell_of(pcx, pcy)
-        cell_x = ccx[wid] + np.concatenate([st.dx for st in stencils])
-        cell_y = ccy[wid] + np.concatenate([st.dy for st in stencils])
-        layer = np.concatenate([st.layer for st in stencils])
-        depth = np.concatenate([st.depth_m for st in stencils])
-        slot = self._slots_for(cell_x, cell_y, ccx, ccy, stencils, wid)
-        elem = grid.flat_index(slot, layer, cell_x, cell_y)
+        topo = self._topology(st, ccx, ccy)
+        elem, rep, unique, u_elem = topo.elem, topo.rep, topo.unique, topo.u_elem
 
-        # Element positions in each wheel's patch frame (float64 throughout).
-        ex = (cell_x + 0.5) * res - pcx[wid]
-        ey = (cell_y + 0.5) * res - pcy[wid]
-        cw, sw = c[wid], s[wid]
+        # Element positions in each patch frame: small numbers, so float32 is exact enough.
+        f32 = np.float32
+        ex = ((ccx + 0.5) * res - pcx).astype(f32)[:, None] + st.offset_x_m
+        ey = ((ccy + 0.5) * res - pcy).astype(f32)[:, None] + st.offset_y_m
+        cw = c.astype(f32)[:, None]
+        sw = s.astype(f32)[:, None]
         xi = cw * ex + sw * ey
-        eta = -sw * ex + cw * ey
-        lw = length[wid]
-        sigma = self._normal_stress(pressure[wid], lw, width, xi, eta, depth)
+        eta = cw * ey - sw * ex
+        col = lambda a: np.asarray(a, dtype=f32)[:, None]  # noqa: E731 - per-wheel column
         if self._cerruti:
             # The soil carries the reaction of the forces the tire receives.
-            tx = -self._force_x / area
-            ty = -self._force_y / area
-            sigma = sigma + physics.rectangle_shear_sigma_z(tx[wid], lw, width, xi, eta, depth)
-            sigma = sigma + physics.rectangle_shear_sigma_z(ty[wid], width, lw, eta, xi, depth)
+            tx, ty = -self._force_x / area, -self._force_y / area
+        else:
+            tx = ty = np.zeros(n)
+        if self._concentration == 3.0:
+            sigma = physics.patch_sigma_z(col(pressure), col(tx), col(ty), col(length),
+                                          f32(width), xi, eta, depth)
+        else:
+            sigma = self._froehlich_stress(pressure, length, width, xi, eta, depth)
+            sigma = sigma + physics.patch_sigma_z(0.0, col(tx), col(ty), col(length),
+                                                  f32(width), xi, eta, depth)
+        sigma = (sigma * valid).ravel().astype(np.float64)
 
         # Stresses of several wheels on one element add up.
         n_pairs = len(elem)
-        order = np.arange(n_pairs)
-        scratch = grid.scratch.reshape(-1)
-        scratch[elem] = order
-        rep = scratch[elem]
         sigma_total = np.bincount(rep, sigma, minlength=n_pairs)
-        unique = np.flatnonzero(rep == order)
-        u_elem = elem[unique]
-        u_sigma = sigma_total[unique]
+        u_sigma = sigma_total.take(unique)
 
-        grid.relax_to(u_elem, t0, law.time_constant_s)
-        rho_flat = grid.density.reshape(-1)
-        plastic_flat = grid.plastic_density.reshape(-1)
-        max_flat = grid.max_stress.reshape(-1)
-        rho_old = rho_flat[u_elem]
+        rows = grid.gather_rows(u_elem)
+        grid.relax_rows(rows, t0, law.time_constant_s)
+        rho_old = rows[:, 0].copy()
         rho_new, plastic_new, max_new = physics.compaction_step(
-            rho_old, plastic_flat[u_elem], max_flat[u_elem], u_sigma, dt, law
+            rho_old, rows[:, 1], rows[:, 2], u_sigma, dt, law
         )
-        rho_flat[u_elem] = rho_new
-        plastic_flat[u_elem] = plastic_new
-        max_flat[u_elem] = max_new
-        grid.last_update_s.reshape(-1)[u_elem] = t1
-        u_layer = layer[unique]
-        volume = (grid.layer_thickness_m[u_layer] * grid.column_area_m2
-                  * grid.initial_density_kg_m3 / rho_old)
+        rows[:, 0] = rho_new
+        rows[:, 1] = plastic_new
+        rows[:, 2] = max_new
+        rows[:, 3] = t1
+        grid.scatter_rows(u_elem, rows)
+        volume = topo.u_volume_factor / rho_old
         u_power = physics.compaction_power_w(u_sigma, rho_old, rho_new, volume, dt)
 
         # Each wheel is charged the power of an element in proportion to its stress there.
         positive = np.maximum(sigma, 0.0)
-        positive_total = np.bincount(rep, positive, minlength=n_pairs)[rep]
-        power_at = np.zeros(n_pairs)
-        power_at[unique] = u_power
-        share = np.divide(positive, positive_total, out=np.zeros(n_pairs), where=positive_total > 0)
-        p_compaction = np.bincount(wid, power_at[rep] * share, minlength=n)
+        positive_total = np.bincount(rep, positive, minlength=n_pairs)
+        # Where no wheel compresses an element its power is zero too, so 0 / tiny = 0.
+        per_stress = u_power / np.maximum(positive_total.take(unique), 1e-300)
+        p_compaction = (per_stress.take(topo.inverse) * positive).reshape(n, -1).sum(axis=1)
 
         # Sinkage: mean compression of the columns under each patch.
-        rho_at = np.zeros(n_pairs)
-        rho_at[unique] = rho_new
-        in_patch = (np.abs(xi) <= 0.5 * lw) & (np.abs(eta) <= 0.5 * width)
-        compression = grid.compression_m(rho_at[rep], layer)
-        columns = np.bincount(wid, in_patch & (layer == 0), minlength=n)
-        sinkage = np.bincount(wid, compression * in_patch, minlength=n) / np.maximum(columns, 1)
+        in_patch = ((np.abs(xi) <= 0.5 * col(length)) & (np.abs(eta) <= 0.5 * f32(width))
+                    & (valid > 0))
+        where = np.flatnonzero(in_patch)
+        compression = st.thickness_m.reshape(-1).take(where) * (
+            1.0 - grid.initial_density_kg_m3 / rho_new.take(topo.inverse.take(where)))
+        owner = where // in_patch.shape[1]
+        columns = np.bincount(owner, layer.reshape(-1).take(where) == 0, minlength=n)
+        sinkage = np.bincount(owner, compression, minlength=n) / np.maximum(columns, 1)
 
         result = self._wheel_forces(dt, t1, sinkage, vx, vy, spin, yaw_rate, p_compaction)
         result.extras.update(
             n_elements=int(len(unique)), n_pairs=int(n_pairs),
-            stress_pairs=(xi, eta, depth, pressure[wid], lw, sigma, wid),
+            stress_pairs=(xi, eta, depth, pressure, length, sigma.reshape(n, -1), valid),
         )
         self._time_s = t1
         self._sinkage = sinkage
         return result
 
-    def _normal_stress(self, pressure, length, width, xi, eta, depth) -> NDArray:
-        if self._concentration == 3.0:
-            return physics.rectangle_sigma_z(pressure, length, width, xi, eta, depth)
-        # Froehlich's factor has no closed rectangle form: midpoint rule on 8 x 4 points.
+    def _froehlich_stress(self, pressure, length, width, xi, eta, depth) -> NDArray:
+        """Eq. 1 with Froehlich's factor has no closed rectangle form: midpoint rule, 8 x 4."""
         nx, ny = 8, 4
         u = (np.arange(nx) + 0.5) / nx - 0.5
         v = (np.arange(ny) + 0.5) / ny - 0.5
-        total = np.zeros_like(xi)
+        share = (pressure * length * width / (nx * ny))[:, None]
+        total = np.zeros(xi.shape)
         for a in u:
             for b in v:
-                r = np.hypot(xi - a * length, eta - b * width)
-                total += physics.boussinesq_sigma_z(
-                    pressure * length * width / (nx * ny), r, depth, self._concentration
-                )
+                r = np.hypot(xi - a * length[:, None], eta - b * width)
+                total += physics.boussinesq_sigma_z(share, r, depth, self._concentration)
         return total
 
-    def _slots_for(self, cell_x, cell_y, ccx, ccy, stencils, wid) -> NDArray:
-        """Tile slot of every element, allocating the tiles each wheel's stencil reaches."""
-        t = self._grid.tile_cells
-        half = np.array([st.half_extent_cells for st in stencils])
-        tx0 = (ccx - half) // t
-        ty0 = (ccy - half) // t
-        tx1 = (ccx + half) // t
-        ty1 = (ccy + half) // t
-        span = int(max((tx1 - tx0).max(), (ty1 - ty0).max())) + 1
-        table = np.zeros((self._n, span, span), dtype=np.int64)
-        tile_slot = self._grid.tile_slot
-        for w in range(self._n):
-            for i in range(int(tx1[w] - tx0[w]) + 1):
-                for j in range(int(ty1[w] - ty0[w]) + 1):
-                    table[w, i, j] = tile_slot(int(tx0[w]) + i, int(ty0[w]) + j)
-        return table[wid, cell_x // t - tx0[wid], cell_y // t - ty0[wid]]
+    def _topology(self, st: _StencilSet, ccx: NDArray, ccy: NDArray) -> _Topology:
+        """
+        Element indices of the stencils at these cells, and which pairs share an element.
+
+        Kept while no wheel changes cell or bin: at a 1 kHz step a wheel at 3 m/s
+        stays in a 5 cm cell for about 16 steps.
+        """
+        grid = self._grid
+        key = (self._stack_key, ccx.tobytes(), ccy.tobytes(), grid.generation)
+        if key == self._topology_key:
+            return self._topology_cache
+        t = grid.tile_cells
+        half = st.half_extent_cells
+        elem = grid.element_index(
+            ccx[:, None] + st.dx, ccy[:, None] + st.dy, st.layer,
+            (ccx - half) // t, (ccy - half) // t, (ccx + half) // t, (ccy + half) // t,
+        ).ravel()
+        order = np.arange(len(elem))
+        scratch = grid.scratch.reshape(-1)
+        scratch[elem] = order
+        rep = scratch.take(elem)
+        unique = np.flatnonzero(rep == order)
+        position = np.zeros(len(elem), dtype=np.int64)
+        position[unique] = np.arange(len(unique))
+        topo = _Topology(
+            elem=elem, rep=rep, unique=unique, u_elem=elem.take(unique),
+            inverse=position.take(rep),
+            u_volume_factor=st.thickness_m.reshape(-1).take(unique)
+            * (grid.column_area_m2 * grid.initial_density_kg_m3),
+        )
+        self._topology_key = key
+        self._topology_cache = topo
+        return topo
+
+    def _stencil_set(self, hbin: NDArray, lbin: NDArray) -> _StencilSet:
+        """The stacked stencils for these bins; the last set is kept (bins change rarely)."""
+        key = (hbin.tobytes(), lbin.tobytes())
+        if key != self._stack_key:
+            stencils = [self._stencil(int(h), int(k)) for h, k in zip(hbin, lbin)]
+            self._stack = _StencilSet.stack(stencils, self._grid.layer_thickness_m)
+            self._stack_key = key
+        return self._stack
 
     def _wheel_forces(self, dt, t1, sinkage, vx, vy, spin, yaw_rate, p_compaction) -> StepResult:
         n = self._n
@@ -613,17 +713,17 @@ class TerrainModel:
         direction = np.sign(vx)
         force_x = thrust - direction * (f_compaction + f_bulldoze * moving)
         force_y = np.sign(demand) * carried
-        powers = np.column_stack((p_compaction, p_long_bulldoze, p_lat_bulldoze, p_shear))
+        powers = np.stack((p_compaction, p_long_bulldoze, p_lat_bulldoze, p_shear), axis=1)
         self._energy += powers * dt
         self._force_x = force_x
         self._force_y = force_y
         power = powers.sum(axis=1)
         energy = self._energy.sum(axis=1)
 
-        mean_yaw = float(np.mean(yaw_rate))
-        mean_speed = float(np.mean(speed))
+        mean_yaw = float(yaw_rate.sum()) / n
+        mean_speed = float(speed.sum()) / n
         radius = mean_speed / abs(mean_yaw) if abs(mean_yaw) > 1e-9 else math.inf
-        reserve = float(np.min(capacity / load))
+        reserve = float((capacity / load).min())
         vmax = self._vehicle_max_speed
         if math.isfinite(radius):
             vmax = min(vmax, math.sqrt(physics.STANDARD_GRAVITY_M_S2 * radius * reserve))

@@ -31,6 +31,7 @@ from numpy.typing import NDArray
 __all__ = ["SoilGrid", "SoilStateError"]
 
 _STATE_FORMAT = 1
+DENSITY, PLASTIC, MAX_STRESS, LAST_UPDATE = range(4)
 
 
 class SoilStateError(ValueError):
@@ -81,21 +82,51 @@ class SoilGrid:
 
     # --- storage ------------------------------------------------------------
     def _allocate(self, capacity: int) -> None:
-        shape = (capacity, self.n_layers, self.cells_per_tile)
-        self.density = np.full(shape, self.initial_density_kg_m3)
-        self.plastic_density = np.full(shape, self.initial_density_kg_m3)
-        self.max_stress = np.full(shape, self.initial_max_stress_pa)
-        self.last_update_s = np.zeros(shape)
-        self.scratch = np.zeros(shape, dtype=np.int64)
+        # One row of four values per element, so a step gathers and scatters each
+        # element's whole state at once: density, plastic density, max stress, last update.
+        self.state = np.empty((capacity, self.n_layers, self.cells_per_tile, 4))
+        self.state[..., DENSITY] = self.initial_density_kg_m3
+        self.state[..., PLASTIC] = self.initial_density_kg_m3
+        self.state[..., MAX_STRESS] = self.initial_max_stress_pa
+        self.state[..., LAST_UPDATE] = 0.0
+        self.scratch = np.zeros((capacity, self.n_layers, self.cells_per_tile), dtype=np.int64)
+        # Rows as 32-byte records: take/put on them is several times faster than
+        # fancy indexing of a 2-D array.
+        self._row_records = self.state.reshape(-1, 4).view(np.dtype((np.void, 32))).reshape(-1)
+        self._table_key: tuple[bytes, ...] | None = None
+        # Element indices handed out before this call may now be stale.
+        self.generation = getattr(self, "generation", 0) + 1
 
     def _grow(self) -> None:
-        old = (self.density, self.plastic_density, self.max_stress, self.last_update_s)
-        n = old[0].shape[0]
+        old = self.state
+        n = old.shape[0]
         self._allocate(2 * n)
-        for new, prev in zip(
-            (self.density, self.plastic_density, self.max_stress, self.last_update_s), old
-        ):
-            new[:n] = prev
+        self.state[:n] = old
+
+    @property
+    def density(self) -> NDArray:
+        """Bulk density of every element, (tiles, layers, cells) view [kg/m^3]."""
+        return self.state[..., DENSITY]
+
+    @property
+    def plastic_density(self) -> NDArray:
+        """Fully unloaded (permanent) density, view [kg/m^3]."""
+        return self.state[..., PLASTIC]
+
+    @property
+    def max_stress(self) -> NDArray:
+        """Largest stress carried so far, view [Pa]."""
+        return self.state[..., MAX_STRESS]
+
+    @property
+    def last_update_s(self) -> NDArray:
+        """Model time of each element's last update, view [s]."""
+        return self.state[..., LAST_UPDATE]
+
+    @property
+    def rows(self) -> NDArray:
+        """The state as (elements, 4) rows, indexed by :meth:`flat_index`."""
+        return self.state.reshape(-1, 4)
 
     @property
     def n_tiles(self) -> int:
@@ -105,8 +136,7 @@ class SoilGrid:
     @property
     def memory_bytes(self) -> int:
         """Bytes held by the soil state pool."""
-        return sum(a.nbytes for a in (self.density, self.plastic_density, self.max_stress,
-                                      self.last_update_s, self.scratch))
+        return self.state.nbytes + self.scratch.nbytes
 
     def tile_slot(self, tile_x: int, tile_y: int) -> int:
         """Slot of a tile in the pool, allocating it (undisturbed soil) if new."""
@@ -136,27 +166,69 @@ class SoilGrid:
             cell_x % t
         )
 
+    def element_index(
+        self,
+        cell_x: NDArray,
+        cell_y: NDArray,
+        layer: NDArray,
+        tile_x0: NDArray,
+        tile_y0: NDArray,
+        tile_x1: NDArray,
+        tile_y1: NDArray,
+    ) -> NDArray:
+        """
+        Flat element indices of a batch of (rows, elements) cells, allocating their tiles.
+
+        Row r of ``cell_x``/``cell_y`` must lie within tiles ``tile_x0[r]..tile_x1[r]``
+        by ``tile_y0[r]..tile_y1[r]``; those tiles are allocated if new. The tile
+        table of the last call is kept, since wheels stay on the same tiles for
+        many steps.
+        """
+        key = (tile_x0.tobytes(), tile_y0.tobytes(), tile_x1.tobytes(), tile_y1.tobytes())
+        if key != self._table_key:
+            rows = len(tile_x0)
+            span = int(max((tile_x1 - tile_x0).max(), (tile_y1 - tile_y0).max())) + 1
+            table = np.zeros((rows, span, span), dtype=np.int64)
+            for r in range(rows):
+                for i in range(int(tile_x1[r] - tile_x0[r]) + 1):
+                    for j in range(int(tile_y1[r] - tile_y0[r]) + 1):
+                        table[r, i, j] = self.tile_slot(int(tile_x0[r]) + i, int(tile_y0[r]) + j)
+            self._table_key = key
+            self._table = (table.reshape(-1), span)
+        table, span = self._table
+        t = self.tile_cells
+        tx = cell_x // t
+        ty = cell_y // t
+        row = (np.arange(len(tile_x0)) * span)[:, None]
+        slot = table.take((row + (tx - tile_x0[:, None])) * span + (ty - tile_y0[:, None]))
+        return (slot * self.n_layers + layer) * self.cells_per_tile + (cell_y - ty * t) * t + (
+            cell_x - tx * t
+        )
+
+    def gather_rows(self, index: NDArray) -> NDArray:
+        """State rows (density, plastic, max stress, last update) of elements, a copy."""
+        return self._row_records.take(index).view(np.float64).reshape(-1, 4)
+
+    def scatter_rows(self, index: NDArray, rows: NDArray) -> None:
+        """Write back state rows of elements."""
+        self._row_records.put(
+            index, np.ascontiguousarray(rows).view(self._row_records.dtype).reshape(-1), mode="clip"
+        )
+
     # --- lazy relaxation ------------------------------------------------------
-    def relax_to(self, index: NDArray, now_s: float, time_constant_s: float) -> None:
-        """Apply the zero-stress rebound since each element's last update, up to ``now_s``."""
-        rho = self.density.reshape(-1)
-        plastic = self.plastic_density.reshape(-1)
-        last = self.last_update_s.reshape(-1)
-        decay = np.exp(-(now_s - last[index]) / time_constant_s)
-        rho[index] = plastic[index] + (rho[index] - plastic[index]) * decay
-        last[index] = now_s
+    def relax_rows(self, rows: NDArray, now_s: float, time_constant_s: float) -> None:
+        """Apply to gathered state rows the zero-stress rebound since their last update."""
+        decay = np.exp((rows[:, LAST_UPDATE] - now_s) / time_constant_s)
+        plastic = rows[:, PLASTIC]
+        rows[:, DENSITY] = plastic + (rows[:, DENSITY] - plastic) * decay
+        rows[:, LAST_UPDATE] = now_s
 
     def relax_all(self, now_s: float, time_constant_s: float) -> None:
         """Bring every allocated element up to ``now_s`` (before reading or saving)."""
         n = self.n_tiles
         if n == 0:
             return
-        sl = np.s_[:n]
-        decay = np.exp(-(now_s - self.last_update_s[sl]) / time_constant_s)
-        self.density[sl] = self.plastic_density[sl] + (
-            self.density[sl] - self.plastic_density[sl]
-        ) * decay
-        self.last_update_s[sl] = now_s
+        self.relax_rows(self.state[:n].reshape(-1, 4), now_s, time_constant_s)
 
     # --- derived quantities ---------------------------------------------------
     def compression_m(self, density: NDArray, layer: NDArray) -> NDArray:

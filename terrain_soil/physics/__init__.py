@@ -21,6 +21,7 @@ from terrain_soil.physics.shear import janosi_hanamoto_shear_stress, janosi_hana
 from terrain_soil.physics.stress import (
     boussinesq_sigma_z,
     cerruti_sigma_z,
+    patch_sigma_z,
     rectangle_shear_sigma_z,
     rectangle_sigma_z,
 )
@@ -53,6 +54,7 @@ __all__ = [
     "longitudinal_wedge_height",
     "max_turning_speed_m_s",
     "passive_bulldozing_force",
+    "patch_sigma_z",
     "rectangle_shear_sigma_z",
     "rectangle_sigma_z",
     "virgin_compression_density",

@@ -26,6 +26,7 @@ __all__ = [
     "cerruti_sigma_z",
     "rectangle_sigma_z",
     "rectangle_shear_sigma_z",
+    "patch_sigma_z",
 ]
 
 
@@ -241,3 +242,85 @@ def rectangle_shear_sigma_z(
         + _cerruti_corner(a_rear, b_left, z)
     )
     return t * z * z / (2.0 * np.pi) * total
+
+
+def patch_sigma_z(
+    pressure_pa: ArrayLike,
+    shear_x_pa: ArrayLike,
+    shear_y_pa: ArrayLike,
+    length_m: ArrayLike,
+    width_m: ArrayLike,
+    x_m: ArrayLike,
+    y_m: ArrayLike,
+    depth_m: ArrayLike,
+) -> NDArray:
+    """
+    Vertical stress below a rectangular contact patch with normal and shear loads.
+
+    The sum of :func:`rectangle_sigma_z` (pressure, Eq. 1) and
+    :func:`rectangle_shear_sigma_z` for tractions along x and along y (Eq. 2),
+    computed with the four corner distances shared among the three, which is
+    what the soil grid evaluates for every element in reach. Works in the
+    floating type of its inputs (the grid passes float32 patch coordinates).
+
+    Parameters
+    ----------
+    pressure_pa : array_like
+        Uniform normal pressure on the soil [Pa].
+    shear_x_pa, shear_y_pa : array_like
+        Uniform tractions on the soil along +x and +y [Pa].
+    length_m, width_m : array_like
+        Patch length along x and width along y [m].
+    x_m, y_m : array_like
+        Point relative to the patch centre [m].
+    depth_m : array_like
+        Depth of the point, > 0 [m].
+
+    Returns
+    -------
+    numpy.ndarray
+        Vertical stress, compression positive [Pa].
+
+    References
+    ----------
+    Paper Eqs. (1) and (2) integrated over the patch; [3].
+    """
+    x = np.asarray(x_m)
+    y = np.asarray(y_m)
+    z = np.asarray(depth_m)
+    half_l = 0.5 * np.asarray(length_m)
+    half_b = 0.5 * np.asarray(width_m)
+    a1 = half_l - x
+    a2 = -half_l - x
+    b1 = half_b - y
+    b2 = -half_b - y
+    zz = z * z
+    aa1, aa2, bb1, bb2 = a1 * a1, a2 * a2, b1 * b1, b2 * b2
+    inv_az1 = 1.0 / (aa1 + zz)
+    inv_az2 = 1.0 / (aa2 + zz)
+    inv_bz1 = 1.0 / (bb1 + zz)
+    inv_bz2 = 1.0 / (bb2 + zz)
+    inv_r11 = 1.0 / np.sqrt(aa1 + bb1 + zz)
+    inv_r12 = 1.0 / np.sqrt(aa1 + bb2 + zz)
+    inv_r21 = 1.0 / np.sqrt(aa2 + bb1 + zz)
+    inv_r22 = 1.0 / np.sqrt(aa2 + bb2 + zz)
+    inv_z = 1.0 / z
+    ab11, ab12, ab21, ab22 = a1 * b1, a1 * b2, a2 * b1, a2 * b2
+    angles = (
+        np.arctan(ab11 * inv_r11 * inv_z)
+        - np.arctan(ab21 * inv_r21 * inv_z)
+        - np.arctan(ab12 * inv_r12 * inv_z)
+        + np.arctan(ab22 * inv_r22 * inv_z)
+    )
+    algebraic = z * (
+        ab11 * inv_r11 * (inv_az1 + inv_bz1)
+        - ab21 * inv_r21 * (inv_az2 + inv_bz1)
+        - ab12 * inv_r12 * (inv_az1 + inv_bz2)
+        + ab22 * inv_r22 * (inv_az2 + inv_bz2)
+    )
+    along_x = inv_az1 * (b1 * inv_r11 - b2 * inv_r12) - inv_az2 * (b1 * inv_r21 - b2 * inv_r22)
+    along_y = inv_bz1 * (a1 * inv_r11 - a2 * inv_r21) - inv_bz2 * (a1 * inv_r12 - a2 * inv_r22)
+    return (
+        np.asarray(pressure_pa) * (angles + algebraic)
+        + zz * (np.asarray(shear_x_pa) * along_x + np.asarray(shear_y_pa) * along_y)
+    ) * (1.0 / (2.0 * np.pi))

@@ -1,0 +1,117 @@
+"""
+Benchmark of one TerrainModel step for the Stryker's eight wheels.
+
+Prints, for 10, 5 and 2.5 cm grids: step time (median, p99) at a 1 kHz step
+(dt = 1 ms) with the vehicle at 3 m/s on a 30 m circle over fresh soil, the
+number of soil elements in reach, and, from the same run, the normal stresses
+of the last step recomputed by direct per-point Boussinesq summation (Eq. 1)
+over each contact patch: the speed ratio and the largest relative difference.
+
+Run: ``python benchmarks/model_step.py [--steps N] [--single-thread]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+
+import numpy as np
+
+from terrain_soil import physics
+from terrain_soil.model import TerrainModel, wheel_states_from_vehicle
+
+SPEED_M_S = 3.0
+RADIUS_M = 30.0
+DT_S = 0.001
+
+
+def drive(model: TerrainModel, steps: int) -> tuple[np.ndarray, object]:
+    """Step the model ``steps`` times along the circle; return step times [s] and the last result."""
+    p = model.params
+    rolling_radius = p.tire_radius_m - p["vehicle.tire_deflection_m"]
+    spin = np.full(len(p.wheel_names), SPEED_M_S * 1.05 / rolling_radius)
+    yaw_rate = SPEED_M_S / RADIUS_M
+    times = np.empty(steps)
+    result = None
+    for i in range(steps):
+        yaw = yaw_rate * model.time_s
+        wheels = wheel_states_from_vehicle(
+            p, x_m=4.0e5 + RADIUS_M * np.sin(yaw), y_m=3.0e6 + RADIUS_M * (1.0 - np.cos(yaw)),
+            yaw_rad=yaw, vx_m_s=SPEED_M_S, vy_m_s=0.0, yaw_rate_rad_s=yaw_rate, spin_rad_s=spin,
+        )
+        start = time.perf_counter()
+        result = model.step(DT_S, wheels)
+        times[i] = time.perf_counter() - start
+    return times, result
+
+
+def direct_summation(pairs, width_m: float, spacing_m: float) -> tuple[np.ndarray, float]:
+    """Boussinesq point loads summed over each patch on a ``spacing_m`` lattice; (stress, seconds)."""
+    xi, eta, depth, pressure, length, _sigma, valid = pairs
+    start = time.perf_counter()
+    out = np.zeros(xi.shape)
+    for w in range(xi.shape[0]):
+        nx = max(1, int(round(length[w] / spacing_m)))
+        ny = max(1, int(round(width_m / spacing_m)))
+        px = ((np.arange(nx) + 0.5) / nx - 0.5) * length[w]
+        py = ((np.arange(ny) + 0.5) / ny - 0.5) * width_m
+        gx, gy = (a.ravel() for a in np.meshgrid(px, py))
+        load = pressure[w] * length[w] * width_m / (nx * ny)
+        x = xi[w].astype(float)
+        y = eta[w].astype(float)
+        z = depth[w].astype(float)
+        for lo in range(0, len(x), 256):
+            sl = slice(lo, lo + 256)
+            r = np.hypot(x[sl, None] - gx[None, :], y[sl, None] - gy[None, :])
+            out[w, sl] = physics.boussinesq_sigma_z(load, r, z[sl, None]).sum(axis=1)
+    return out * valid, time.perf_counter() - start
+
+
+def closed_form(pairs, width_m: float, repeats: int = 20) -> tuple[np.ndarray, float]:
+    """The grid's closed-form patch stress (normal load only) on the same elements; (stress, s)."""
+    xi, eta, depth, pressure, length, _sigma, valid = pairs
+    f32 = np.float32
+    start = time.perf_counter()
+    for _ in range(repeats):
+        sigma = physics.patch_sigma_z(pressure.astype(f32)[:, None], f32(0.0), f32(0.0),
+                                      length.astype(f32)[:, None], f32(width_m), xi, eta, depth)
+    return sigma * valid, (time.perf_counter() - start) / repeats
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the benchmark and print the table."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[1])
+    parser.add_argument("--steps", type=int, default=2000, help="measured steps per grid")
+    parser.add_argument("--warmup-steps", type=int, default=1000, help="steps before measuring")
+    parser.add_argument("--spacing-m", type=float, default=0.005,
+                        help="lattice spacing of the direct summation [m]")
+    args = parser.parse_args(argv)
+    print(f"TerrainModel.step, Stryker 8 wheels, {SPEED_M_S} m/s on R = {RADIUS_M} m, dt = "
+          f"{DT_S * 1e3:g} ms, one core (pid {os.getpid()}), numpy {np.__version__}")
+    header = ("| grid | median step | p99 step | elements | stress kernel | direct summation "
+              "| speed ratio | max rel. diff (sigma >= 1 % p) | max diff / p |")
+    print(header)
+    print("|" + "---|" * 9)
+    for res in (0.10, 0.05, 0.025):
+        model = TerrainModel({"grid.resolution_m": res})
+        drive(model, args.warmup_steps)
+        times, result = drive(model, args.steps)
+        pairs = result.extras["stress_pairs"]
+        width = model.params["vehicle.tire_width_m"]
+        fast, t_fast = closed_form(pairs, width)
+        slow, t_slow = direct_summation(pairs, width, args.spacing_m)
+        pressure = pairs[3][:, None]
+        significant = fast >= 0.01 * pressure
+        rel = np.abs(slow - fast)[significant] / fast[significant]
+        print(f"| {res * 100:g} cm | {np.median(times) * 1e3:.3f} ms | "
+              f"{np.percentile(times, 99) * 1e3:.3f} ms | {result.extras['n_elements']} | "
+              f"{t_fast * 1e3:.3f} ms | {t_slow * 1e3:.0f} ms | {t_slow / t_fast:.0f}x kernel, "
+              f"{t_slow / np.median(times):.0f}x step | {rel.max() * 100:.2f} % | "
+              f"{(np.abs(slow - fast) / pressure).max() * 100:.2f} % |", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
