@@ -28,8 +28,8 @@ terrain_soil:
       tire_width_m: 0.279
       # Tire section height (Table 1) [m]
       tire_section_height_m: 0.552
-      # Tire deflection on soil; not in the paper: 11 % of the section height, a cross-country CTIS setting for 12.00R20 tires [m]
-      tire_deflection_m: 0.06
+      # Tire deflection on soil, sets the contact length and pressure (not in the paper; calibrated to its Fig. 5-8 results, see docs/paper_reproduction.md: 5 % of the section height, the stiff end of the plausible 0.03-0.12 m) [m]
+      tire_deflection_m: 0.03
       # Wheel names, axle 1 at the front, l/r side [-]
       wheel_names: ["wheel_1l", "wheel_1r", "wheel_2l", "wheel_2r", "wheel_3l", "wheel_3r", "wheel_4l", "wheel_4r"]
       # JointState names of the wheel spin joints, in wheel_names order [-]
@@ -57,14 +57,14 @@ terrain_soil:
       rebound_g_cm3: 0.02
       # Deformation time constant tau (paper 4.1) [s]
       time_constant_s: 0.2
-      # Compression index C, density gained per decade of stress (not in the paper; calibrated to its Fig. 5-7 results within the 0.2-0.4 range of Larson et al. 1980 for fine-grained soils) [g/cm^3]
-      compression_index_g_cm3: 0.3
-      # Largest stress the undisturbed soil has carried, sigma_k of Eq. 3: the virgin curve passes through (this stress, bulk density + rebound) at the reference saturation (not in the paper; calibrated) [kPa]
-      preconsolidation_stress_kpa: 35.0
+      # Compression index C, density gained per decade of stress (not in the paper; calibrated to its Fig. 5-8 results, see docs/paper_reproduction.md; within the 0.1-0.4 range of Larson et al. 1980 for fine-grained soils) [g/cm^3]
+      compression_index_g_cm3: 0.15
+      # Largest stress the undisturbed soil has carried, sigma_k of Eq. 3: the virgin curve passes through (this stress, bulk density + rebound) at the reference saturation (not in the paper; calibrated to its Fig. 5-8 results, see docs/paper_reproduction.md: a soil that has carried little load) [kPa]
+      preconsolidation_stress_kpa: 5.0
       # Saturation S_k at which the virgin curve was measured (Eq. 3) [%]
       reference_saturation_pct: 50.0
-      # S_T of Eq. 3, density change per unit degree of saturation at a given stress (not in the paper; calibrated to its Fig. 8 result) [g/cm^3]
-      saturation_slope_g_cm3: 0.3
+      # S_T of Eq. 3, density change per unit degree of saturation at a given stress (not in the paper; calibrated to its Fig. 8 result, see docs/paper_reproduction.md) [g/cm^3]
+      saturation_slope_g_cm3: 0.28
       # Froehlich concentration factor of Eq. 1; 3 is Boussinesq, 4-6 softer soils. 3 uses the exact rectangle solution on the grid, other values integrate Eq. 1 over the patch numerically [-]
       concentration_factor: 3.0
     grid:
@@ -74,8 +74,8 @@ terrain_soil:
       tile_cells: 32
       # Depths of the bottoms of the soil layers, increasing, the last >= 0.5 [m]
       layer_bottoms_m: [0.025, 0.075, 0.125, 0.2, 0.3, 0.4, 0.5]
-      # Stress is evaluated out to the patch half-diagonal plus this times the depth of the layer [-]
-      reach_depth_ratio: 1.0
+      # Stress is evaluated this many layer depths beyond the contact patch; 0.5 keeps sinkage within 0.7 % and compaction energy within 1 % of 2.0 (measured, see README) [-]
+      reach_depth_ratio: 0.5
     model:
       # Below this wheel speed no compaction resistance force is applied (its power is still counted) [m/s]
       min_speed_m_s: 0.05

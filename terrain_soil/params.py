@@ -109,9 +109,10 @@ SCHEMA: tuple[ParamSpec, ...] = (
               "Tire section width (Table 1) [m]", 0.01, 3.0),
     ParamSpec("vehicle.tire_section_height_m", "double", 0.552,
               "Tire section height (Table 1) [m]", 0.01, 3.0),
-    ParamSpec("vehicle.tire_deflection_m", "double", 0.06,
-              "Tire deflection on soil; not in the paper: 11 % of the section height, a "
-              "cross-country CTIS setting for 12.00R20 tires [m]", 0.0, 1.0),
+    ParamSpec("vehicle.tire_deflection_m", "double", 0.03,
+              "Tire deflection on soil, sets the contact length and pressure (not in the paper; "
+              "calibrated to its Fig. 5-8 results, see docs/paper_reproduction.md: 5 % of the "
+              "section height, the stiff end of the plausible 0.03-0.12 m) [m]", 0.0, 1.0),
     ParamSpec("vehicle.wheel_names", "string_array", list(_STRYKER_WHEELS),
               "Wheel names, axle 1 at the front, l/r side [-]", structural=True),
     ParamSpec("vehicle.spin_joint_names", "string_array",
@@ -148,19 +149,23 @@ SCHEMA: tuple[ParamSpec, ...] = (
               "Rebound constant (Table 2) [g/cm^3]", 0.0, 0.5),
     ParamSpec("soil.time_constant_s", "double", 0.2,
               "Deformation time constant tau (paper 4.1) [s]", 1e-4, 100.0),
-    ParamSpec("soil.compression_index_g_cm3", "double", 0.30,
+    ParamSpec("soil.compression_index_g_cm3", "double", 0.15,
               "Compression index C, density gained per decade of stress (not in the paper; "
-              "calibrated to its Fig. 5-7 results within the 0.2-0.4 range of Larson et al. "
-              "1980 for fine-grained soils) [g/cm^3]", 0.001, 2.0),
-    ParamSpec("soil.preconsolidation_stress_kpa", "double", 35.0,
+              "calibrated to its Fig. 5-8 results, see docs/paper_reproduction.md; within the "
+              "0.1-0.4 range of Larson et al. 1980 for fine-grained soils) [g/cm^3]",
+              0.001, 2.0),
+    ParamSpec("soil.preconsolidation_stress_kpa", "double", 5.0,
               "Largest stress the undisturbed soil has carried, sigma_k of Eq. 3: the virgin "
               "curve passes through (this stress, bulk density + rebound) at the reference "
-              "saturation (not in the paper; calibrated) [kPa]", 0.1, 10000.0),
+              "saturation (not in the paper; calibrated to its Fig. 5-8 results, see "
+              "docs/paper_reproduction.md: a soil that has carried little load) [kPa]",
+              0.1, 10000.0),
     ParamSpec("soil.reference_saturation_pct", "double", 50.0,
               "Saturation S_k at which the virgin curve was measured (Eq. 3) [%]", 0.0, 100.0),
-    ParamSpec("soil.saturation_slope_g_cm3", "double", 0.30,
+    ParamSpec("soil.saturation_slope_g_cm3", "double", 0.28,
               "S_T of Eq. 3, density change per unit degree of saturation at a given stress "
-              "(not in the paper; calibrated to its Fig. 8 result) [g/cm^3]", -5.0, 5.0),
+              "(not in the paper; calibrated to its Fig. 8 result, see "
+              "docs/paper_reproduction.md) [g/cm^3]", -5.0, 5.0),
     ParamSpec("soil.concentration_factor", "double", 3.0,
               "Froehlich concentration factor of Eq. 1; 3 is Boussinesq, 4-6 softer soils. "
               "3 uses the exact rectangle solution on the grid, other values integrate Eq. 1 over "
@@ -174,9 +179,10 @@ SCHEMA: tuple[ParamSpec, ...] = (
               [0.025, 0.075, 0.125, 0.2, 0.3, 0.4, 0.5],
               "Depths of the bottoms of the soil layers, increasing, the last >= 0.5 [m]",
               0.001, 10.0, structural=True),
-    ParamSpec("grid.reach_depth_ratio", "double", 1.0,
-              "Stress is evaluated out to the patch half-diagonal plus this times the depth "
-              "of the layer [-]", 0.1, 10.0, structural=True),
+    ParamSpec("grid.reach_depth_ratio", "double", 0.5,
+              "Stress is evaluated this many layer depths beyond the contact patch; 0.5 keeps "
+              "sinkage within 0.7 % and compaction energy within 1 % of 2.0 (measured, see "
+              "README) [-]", 0.1, 10.0, structural=True),
     # --- model --------------------------------------------------------------
     ParamSpec("model.min_speed_m_s", "double", 0.05,
               "Below this wheel speed no compaction resistance force is applied (its power "

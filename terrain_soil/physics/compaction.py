@@ -12,8 +12,8 @@ the largest stress ever applied sigma_pc):
   virgin compression curve (Eq. 3) above it;
 - the density relaxes toward ``rho_eq`` with the deformation time constant tau
   (first order, integrated exactly over a step);
-- the plastic density keeps what was reached: ``rho_p = max(rho_p, rho - R_b *
-  min(1, sigma / sigma_pc))``.
+- while the virgin curve is the target, the plastic density keeps what was
+  reached: ``rho_p = max(rho_p, rho - R_b * min(1, sigma / sigma_pc))``.
 
 So loading past sigma_pc follows the virgin curve, unloading recovers the
 rebound constant R_b, and reloading below sigma_pc adds no permanent compaction
@@ -186,10 +186,16 @@ def compaction_step(
     sigma_pc = np.maximum(max_stress_pa, sigma)
     elastic_fraction = np.minimum(1.0, sigma / sigma_pc)
     elastic = plastic_density_kg_m3 + law.rebound_kg_m3 * elastic_fraction
-    target = np.maximum(elastic, law.virgin_density(sigma))
+    virgin = law.virgin_density(sigma)
+    target = np.maximum(elastic, virgin)
     blend = 1.0 - np.exp(-dt_s / law.time_constant_s)
     density = density_kg_m3 + (target - density_kg_m3) * blend
-    plastic = np.maximum(plastic_density_kg_m3, density - law.rebound_kg_m3 * elastic_fraction)
+    # Only compaction toward the virgin curve is permanent; elastic moves are recovered.
+    plastic = np.where(
+        virgin > elastic,
+        np.maximum(plastic_density_kg_m3, density - law.rebound_kg_m3 * elastic_fraction),
+        plastic_density_kg_m3,
+    )
     return density, plastic, sigma_pc
 
 

@@ -1,0 +1,280 @@
+"""The soil grid and the terrain model: conservation, energy, invariance, convergence, state."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from terrain_soil.model import (
+    MECHANISMS,
+    WHEEL_FIELDS,
+    ModelError,
+    TerrainModel,
+    WheelStates,
+    wheel_states_from_vehicle,
+)
+from terrain_soil.params import ParamError, TerrainParams
+from terrain_soil.soil_grid import SoilStateError
+
+ROLLING_SLIP = 1.05
+
+
+def single_wheel_params(**extra):
+    """One Stryker tire (its 1/8 share of the weight) on CL soil."""
+    values = {
+        "vehicle.weight_kn": 169.0 / 8,
+        "vehicle.wheel_names": ["wheel"],
+        "vehicle.spin_joint_names": ["wheel_joint"],
+        "vehicle.steer_joint_names": [""],
+        "vehicle.wheel_x_m": [0.0],
+        "vehicle.wheel_y_m": [0.0],
+    }
+    values.update(extra)
+    return values
+
+
+def drive_straight(model, *, heading_rad=0.0, speed_m_s=3.0, seconds=1.0, dt_s=0.005,
+                   start=(0.0, 0.0), yaw_rate_rad_s=0.0):
+    """Drive the model's vehicle from ``start``; return the list of results."""
+    p = model.params
+    rolling = p.tire_radius_m - p["vehicle.tire_deflection_m"]
+    spin = np.full(len(p.wheel_names), speed_m_s * ROLLING_SLIP / rolling)
+    results = []
+    yaw = heading_rad
+    x, y = start
+    for _ in range(int(round(seconds / dt_s))):
+        wheels = wheel_states_from_vehicle(p, x_m=x, y_m=y, yaw_rad=yaw, vx_m_s=speed_m_s,
+                                           vy_m_s=0.0, yaw_rate_rad_s=yaw_rate_rad_s,
+                                           spin_rad_s=spin)
+        results.append(model.step(dt_s, wheels))
+        x += speed_m_s * math.cos(yaw + 0.5 * yaw_rate_rad_s * dt_s) * dt_s
+        y += speed_m_s * math.sin(yaw + 0.5 * yaw_rate_rad_s * dt_s) * dt_s
+        yaw += yaw_rate_rad_s * dt_s
+    return results
+
+
+@pytest.fixture(scope="module")
+def stryker_drive():
+    model = TerrainModel()
+    results = drive_straight(model, seconds=2.0, dt_s=0.01)
+    return model, results
+
+
+def test_outputs_are_finite_and_shaped(stryker_drive):
+    model, results = stryker_drive
+    last = results[-1]
+    table = last.wheel_table()
+    assert table.shape == (8, len(WHEEL_FIELDS))
+    assert np.isfinite(table).all()
+    assert np.isfinite(last.vehicle_row()).all()
+    assert last.wheel_names == model.wheel_names == TerrainParams.from_mapping().wheel_names
+    assert (last.sinkage_m > 0.005).all() and (last.sinkage_m < 0.3).all()
+    assert (last.power_compaction_w > 0).all()
+    assert_allclose(last.force_z_n, 169e3 / 8)
+
+
+def test_rear_axles_meet_compacted_soil(stryker_drive):
+    """Ruts persist: each axle runs in the rut of the ones ahead, so it sinks further."""
+    _, results = stryker_drive
+    last = results[-1]
+    left = last.sinkage_m[0::2]
+    assert np.all(np.diff(left) > 0)
+    # ... but the extra sinkage per axle shrinks (the soil is already compacted).
+    assert np.all(np.diff(np.diff(left)) < 0)
+    # And the compaction power of the rear axles is lower than that of the front.
+    assert last.power_compaction_w[6] < last.power_compaction_w[0]
+
+
+def test_energy_is_the_time_integral_of_power(stryker_drive):
+    _, results = stryker_drive
+    dt = 0.01
+    by_mechanism = np.column_stack([
+        [getattr(r, f"power_{m}_w").sum() for r in results] for m in MECHANISMS])
+    assert_allclose(by_mechanism.sum(axis=0) * dt, results[-1].energy_by_mechanism_j.sum(axis=0),
+                    rtol=1e-12)
+    assert_allclose(sum(r.total_power_w for r in results) * dt, results[-1].total_energy_j,
+                    rtol=1e-12)
+    for r in results:
+        assert_allclose(r.power_w, sum(getattr(r, f"power_{m}_w") for m in MECHANISMS))
+
+
+def test_mass_is_conserved_in_every_column(stryker_drive):
+    model, _ = stryker_drive
+    grid = model.grid
+    mass = grid.column_mass_kg()
+    expected = grid.initial_density_kg_m3 * grid.layer_bottoms_m[-1] * grid.column_area_m2
+    assert_allclose(mass, expected, rtol=1e-12)
+    # And the soil really was compressed somewhere: thickness went into density.
+    cols = grid.columns()
+    assert cols["rut_depth_m"].max() > 0.01
+    assert (cols["density_kg_m3"] >= grid.initial_density_kg_m3 - 1e-9).all()
+
+
+def test_memory_grows_with_area_driven_not_world_extent():
+    near = TerrainModel(single_wheel_params())
+    far = TerrainModel(single_wheel_params())
+    drive_straight(near, seconds=0.5, start=(0.0, 0.0))
+    drive_straight(far, seconds=0.5, start=(4.0e5, 3.0e6))
+    assert near.grid.n_tiles == far.grid.n_tiles
+    longer = TerrainModel(single_wheel_params())
+    drive_straight(longer, seconds=6.0, start=(0.0, 0.0))
+    assert longer.grid.n_tiles > near.grid.n_tiles
+    assert longer.grid.memory_bytes < 200e6
+
+
+def test_far_from_origin_gives_the_same_result():
+    """UTM-sized coordinates lose no precision (float64 positions, int64 cells)."""
+    near = drive_straight(TerrainModel(single_wheel_params()), seconds=1.0, start=(0.0, 0.0))[-1]
+    far = drive_straight(TerrainModel(single_wheel_params()), seconds=1.0,
+                         start=(4.0e5, 3.0e6))[-1]
+    assert_allclose(far.sinkage_m, near.sinkage_m, rtol=1e-6)
+    assert_allclose(far.power_compaction_w, near.power_compaction_w, rtol=1e-5)
+
+
+def test_rotation_invariance_37_degrees():
+    """
+    The same manoeuvre at headings 0 and 37 deg: sinkage and forces within 3 %.
+
+    The net longitudinal force is thrust minus resistance, a small difference of
+    two large numbers on the driven front axle, so the two are compared each
+    (thrust from the torque, resistance = thrust - force_x) and the net force
+    against the size of the resistance.
+    """
+    def mean_of(results, name):
+        return np.array([getattr(r, name) for r in results[-50:]]).mean(axis=0)
+
+    straight = drive_straight(TerrainModel(), seconds=1.5, dt_s=0.01, heading_rad=0.0)
+    turned = drive_straight(TerrainModel(), seconds=1.5, dt_s=0.01,
+                            heading_rad=math.radians(37.0))
+    rolling = TerrainModel().params.tire_radius_m - TerrainModel().params["vehicle.tire_deflection_m"]
+    for name in ("sinkage_m", "torque_n_m", "power_compaction_w", "force_z_n"):
+        assert_allclose(mean_of(turned, name), mean_of(straight, name), rtol=0.03)
+    thrust_a = mean_of(straight, "torque_n_m") / rolling
+    thrust_b = mean_of(turned, "torque_n_m") / rolling
+    resistance_a = thrust_a - mean_of(straight, "force_x_n")
+    resistance_b = thrust_b - mean_of(turned, "force_x_n")
+    assert_allclose(resistance_b, resistance_a, rtol=0.03)
+    net_difference = np.abs(mean_of(turned, "force_x_n") - mean_of(straight, "force_x_n"))
+    assert (net_difference <= 0.03 * resistance_a).all()
+
+
+def test_grid_convergence_5cm_vs_2p5cm():
+    coarse = drive_straight(TerrainModel(single_wheel_params()), seconds=1.0, dt_s=0.005)
+    fine = drive_straight(TerrainModel(single_wheel_params(**{"grid.resolution_m": 0.025})),
+                          seconds=1.0, dt_s=0.005)
+    sc = np.mean([r.sinkage_m[0] for r in coarse[-40:]])
+    sf = np.mean([r.sinkage_m[0] for r in fine[-40:]])
+    assert abs(sc - sf) / sf < 0.05
+    ec, ef = coarse[-1].energy_by_mechanism_j[0, 0], fine[-1].energy_by_mechanism_j[0, 0]
+    assert abs(ec - ef) / ef < 0.05
+
+
+def test_second_pass_meets_compacted_soil():
+    model = TerrainModel(single_wheel_params())
+    first = drive_straight(model, seconds=1.0, start=(0.0, 0.0))
+    energy_first = first[-1].energy_by_mechanism_j[0, 0]
+    second = drive_straight(model, seconds=1.0, start=(0.0, 0.0))
+    energy_second = second[-1].energy_by_mechanism_j[0, 0] - energy_first
+    assert energy_second < 0.8 * energy_first
+    assert np.mean([r.sinkage_m[0] for r in second[-20:]]) > np.mean(
+        [r.sinkage_m[0] for r in first[-20:]])
+
+
+def test_turning_reports_speed_limit_and_lateral_force():
+    model = TerrainModel()
+    results = drive_straight(model, seconds=1.0, dt_s=0.01, yaw_rate_rad_s=3.0 / 30.0)
+    last = results[-1]
+    assert_allclose(last.turn_radius_m, 30.0, rtol=0.05)
+    assert 3.0 < last.max_turning_speed_m_s < 27.0
+    assert 0.0 < last.slide_out_margin < 1.0
+    demand = 169e3 / 8 * 3.0 * 0.1 / 9.80665
+    assert_allclose(np.abs(last.force_y_n).mean(), demand, rtol=0.1)
+    assert (last.lateral_displacement_m > 0).all()
+    assert (last.power_lateral_bulldozing_w > 0).all()
+    fast = TerrainModel()
+    slide = drive_straight(fast, seconds=0.3, dt_s=0.01, speed_m_s=20.0,
+                           yaw_rate_rad_s=20.0 / 10.0)[-1]
+    assert slide.slide_out_margin < 0
+    assert np.isfinite(slide.wheel_table()).all()
+
+
+def test_save_and_load_restore_ruts_exactly(tmp_path):
+    model = TerrainModel(single_wheel_params())
+    drive_straight(model, seconds=0.5)
+    path = tmp_path / "soil.npz"
+    model.save_state(path)
+    before = model.grid.columns()
+    other = TerrainModel(single_wheel_params())
+    other.load_state(path)
+    after = other.grid.columns()
+    assert_allclose(after["rut_depth_m"], before["rut_depth_m"], rtol=0, atol=0)
+    assert_allclose(after["x_m"], before["x_m"], rtol=0, atol=0)
+    assert not list(tmp_path.glob("*.tmp"))
+
+
+def test_load_refuses_other_grid_and_garbage(tmp_path):
+    model = TerrainModel(single_wheel_params())
+    drive_straight(model, seconds=0.2)
+    path = tmp_path / "soil.npz"
+    model.save_state(path)
+    other = TerrainModel(single_wheel_params(**{"grid.resolution_m": 0.1}))
+    with pytest.raises(SoilStateError, match="another grid"):
+        other.load_state(path)
+    junk = tmp_path / "junk.npz"
+    junk.write_text("not a state")
+    with pytest.raises(SoilStateError, match="not a terrain_soil state"):
+        model.load_state(junk)
+    with pytest.raises(SoilStateError, match="does not exist"):
+        model.load_state(tmp_path / "missing.npz")
+
+
+def test_parameter_update_keeps_ruts_and_refuses_structural():
+    model = TerrainModel(single_wheel_params())
+    drive_straight(model, seconds=0.5)
+    ruts = model.grid.columns()["rut_depth_m"].copy()
+    model.update_parameters({"soil.cohesion_kpa": 10.0})
+    assert_allclose(model.grid.columns()["rut_depth_m"], ruts)
+    assert model.params["soil.cohesion_kpa"] == 10.0
+    with pytest.raises(ParamError, match="cannot change at run time"):
+        model.update_parameters({"grid.resolution_m": 0.1})
+    with pytest.raises(ParamError, match="above its maximum"):
+        model.update_parameters({"soil.friction_angle_deg": 95.0})
+    assert model.params["soil.friction_angle_deg"] == 17.0
+
+
+def test_cohesion_changes_the_forces():
+    soft = drive_straight(TerrainModel(single_wheel_params(**{"soil.cohesion_kpa": 5.0})),
+                          seconds=0.5)[-1]
+    firm = drive_straight(TerrainModel(single_wheel_params()), seconds=0.5)[-1]
+    assert abs(firm.force_x_n[0]) != pytest.approx(abs(soft.force_x_n[0]), rel=0.01)
+
+
+def test_bad_steps_raise_model_error_and_change_nothing():
+    model = TerrainModel(single_wheel_params())
+    good = WheelStates(*(np.zeros(1) for _ in range(7)))
+    with pytest.raises(ModelError, match="positive"):
+        model.step(0.0, good)
+    with pytest.raises(ModelError, match="not finite"):
+        model.step(0.01, WheelStates(np.array([np.nan]), *(np.zeros(1) for _ in range(6))))
+    with pytest.raises(ModelError, match="one entry per wheel"):
+        model.step(0.01, WheelStates(np.zeros(3), *(np.zeros(1) for _ in range(6))))
+    assert model.time_s == 0.0 and model.grid.n_tiles == 0
+
+
+def test_reset_gives_undisturbed_soil():
+    model = TerrainModel(single_wheel_params())
+    drive_straight(model, seconds=0.3)
+    model.reset()
+    assert model.time_s == 0.0 and model.grid.n_tiles == 0
+    assert model.zero_result().total_energy_j == 0.0
+
+
+def test_froehlich_concentration_factor_sinks_deeper():
+    base = drive_straight(TerrainModel(single_wheel_params()), seconds=0.5)[-1]
+    soft = drive_straight(TerrainModel(single_wheel_params(**{"soil.concentration_factor": 5.0})),
+                          seconds=0.5)[-1]
+    # A higher factor concentrates the stress under the load: more compaction below it.
+    assert soft.sinkage_m[0] > base.sinkage_m[0]
