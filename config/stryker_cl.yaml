@@ -28,8 +28,8 @@ terrain_soil:
       tire_width_m: 0.279
       # Tire section height (Table 1) [m]
       tire_section_height_m: 0.552
-      # Tire deflection on soil, sets the contact length and pressure (not in the paper; calibrated to its Fig. 5-8 results, see docs/paper_reproduction.md: 5 % of the section height, the stiff end of the plausible 0.03-0.12 m) [m]
-      tire_deflection_m: 0.03
+      # Tire deflection on soil, sets the contact length and pressure (not in the paper; calibrated to its Fig. 5-8 results, see docs/paper_reproduction.md: 7 % of the section height, in the plausible 0.03-0.12 m) [m]
+      tire_deflection_m: 0.04
       # Wheel names, axle 1 at the front, l/r side [-]
       wheel_names: ["wheel_1l", "wheel_1r", "wheel_2l", "wheel_2r", "wheel_3l", "wheel_3r", "wheel_4l", "wheel_4r"]
       # JointState names of the wheel spin joints, in wheel_names order [-]
@@ -57,14 +57,14 @@ terrain_soil:
       rebound_g_cm3: 0.02
       # Deformation time constant tau (paper 4.1) [s]
       time_constant_s: 0.2
-      # Compression index C, density gained per decade of stress (not in the paper; calibrated to its Fig. 5-8 results, see docs/paper_reproduction.md; within the 0.1-0.4 range of Larson et al. 1980 for fine-grained soils) [g/cm^3]
-      compression_index_g_cm3: 0.15
-      # Largest stress the undisturbed soil has carried, sigma_k of Eq. 3: the virgin curve passes through (this stress, bulk density + rebound) at the reference saturation (not in the paper; calibrated to its Fig. 5-8 results, see docs/paper_reproduction.md: a soil that has carried little load) [kPa]
-      preconsolidation_stress_kpa: 5.0
+      # Compression index C, density gained per decade of stress (not in the paper; calibrated to its Fig. 5-8 results, see docs/paper_reproduction.md: the upper end of the 0.1-0.4 range of Larson et al. 1980 for fine-grained soils) [g/cm^3]
+      compression_index_g_cm3: 0.4
+      # Largest stress the undisturbed soil has carried, sigma_k of Eq. 3: the virgin curve passes through (this stress, bulk density + rebound) at the reference saturation (not in the paper; calibrated to its Fig. 5-8 results, see docs/paper_reproduction.md) [kPa]
+      preconsolidation_stress_kpa: 75.0
       # Saturation S_k at which the virgin curve was measured (Eq. 3) [%]
       reference_saturation_pct: 50.0
       # S_T of Eq. 3, density change per unit degree of saturation at a given stress (not in the paper; calibrated to its Fig. 8 result, see docs/paper_reproduction.md) [g/cm^3]
-      saturation_slope_g_cm3: 0.28
+      saturation_slope_g_cm3: 0.25
       # Froehlich concentration factor of Eq. 1; 3 is Boussinesq, 4-6 softer soils. 3 uses the exact rectangle solution on the grid, other values integrate Eq. 1 over the patch numerically [-]
       concentration_factor: 3.0
     grid:

@@ -38,6 +38,7 @@ __all__ = [
     "StepResult",
     "TerrainModel",
     "WheelStates",
+    "compaction_law",
     "wheel_states_from_vehicle",
 ]
 
@@ -121,6 +122,28 @@ class WheelStates:
             bad = [k for k, row in zip(names, table) if not np.isfinite(row).all()]
             raise ModelError(f"wheel states not finite: {', '.join(bad)}")
         return tuple(table)
+
+
+def compaction_law(params: TerrainParams) -> physics.CompactionLaw:
+    """
+    The compaction law of the soil in ``params`` (SI units).
+
+    The virgin compression curve passes through (preconsolidation stress, bulk
+    density + rebound) at the reference saturation: the undisturbed soil has
+    carried the preconsolidation stress and rebounded from it.
+    """
+    v = params.values
+    rebound = v["soil.rebound_g_cm3"] * 1e3
+    return physics.CompactionLaw(
+        reference_density_kg_m3=params.bulk_density_kg_m3 + rebound,
+        reference_stress_pa=v["soil.preconsolidation_stress_kpa"] * 1e3,
+        compression_index_kg_m3=v["soil.compression_index_g_cm3"] * 1e3,
+        saturation=v["soil.saturation_pct"] / 100.0,
+        reference_saturation=v["soil.reference_saturation_pct"] / 100.0,
+        saturation_slope_kg_m3=v["soil.saturation_slope_g_cm3"] * 1e3,
+        rebound_kg_m3=rebound,
+        time_constant_s=v["soil.time_constant_s"],
+    )
 
 
 def wheel_states_from_vehicle(
@@ -335,6 +358,11 @@ class TerrainModel:
         return self._grid
 
     @property
+    def rolling_radius_m(self) -> float:
+        """Tire radius less its deflection: the wheel centre height over the flat patch [m]."""
+        return self._rolling_radius_m
+
+    @property
     def time_s(self) -> float:
         """Model time: the sum of the step lengths since the last reset [s]."""
         return self._time_s
@@ -362,18 +390,7 @@ class TerrainModel:
         self._cerruti = bool(v["model.cerruti"])
         self._concentration = v["soil.concentration_factor"]
         self._vehicle_max_speed = v["vehicle.max_speed_m_s"]
-        rho0 = p.bulk_density_kg_m3
-        rebound = v["soil.rebound_g_cm3"] * 1e3
-        self._law = physics.CompactionLaw(
-            reference_density_kg_m3=rho0 + rebound,
-            reference_stress_pa=v["soil.preconsolidation_stress_kpa"] * 1e3,
-            compression_index_kg_m3=v["soil.compression_index_g_cm3"] * 1e3,
-            saturation=v["soil.saturation_pct"] / 100.0,
-            reference_saturation=v["soil.reference_saturation_pct"] / 100.0,
-            saturation_slope_kg_m3=v["soil.saturation_slope_g_cm3"] * 1e3,
-            rebound_kg_m3=rebound,
-            time_constant_s=v["soil.time_constant_s"],
-        )
+        self._law = compaction_law(p)
 
     def _new_grid(self) -> SoilGrid:
         v = self._params.values
@@ -596,15 +613,19 @@ class TerrainModel:
         per_stress = u_power / np.maximum(positive_total.take(unique), 1e-300)
         p_compaction = (per_stress.take(topo.inverse) * positive).reshape(n, -1).sum(axis=1)
 
-        # Sinkage: mean compression of the columns under each patch.
-        in_patch = ((np.abs(xi) <= 0.5 * col(length)) & (np.abs(eta) <= 0.5 * f32(width))
-                    & (valid > 0))
-        where = np.flatnonzero(in_patch)
+        # Sinkage: compression of the columns under each patch, each column weighted by
+        # the share of its cell inside the patch (a box filter), so that the estimate
+        # does not jump as cells enter and leave a patch at an oblique heading.
+        inv_res = f32(1.0 / res)
+        cover = (np.clip(0.5 + (0.5 * col(length) - np.abs(xi)) * inv_res, 0.0, 1.0)
+                 * np.clip(0.5 + (0.5 * f32(width) - np.abs(eta)) * inv_res, 0.0, 1.0) * valid)
+        where = np.flatnonzero(cover)
+        weight = cover.reshape(-1).take(where).astype(np.float64)
         compression = st.thickness_m.reshape(-1).take(where) * (
             1.0 - grid.initial_density_kg_m3 / rho_new.take(topo.inverse.take(where)))
-        owner = where // in_patch.shape[1]
-        columns = np.bincount(owner, layer.reshape(-1).take(where) == 0, minlength=n)
-        sinkage = np.bincount(owner, compression, minlength=n) / np.maximum(columns, 1)
+        owner = where // cover.shape[1]
+        area = np.bincount(owner, weight * (layer.reshape(-1).take(where) == 0), minlength=n)
+        sinkage = np.bincount(owner, compression * weight, minlength=n) / np.maximum(area, 1e-12)
 
         result = self._wheel_forces(dt, t1, sinkage, vx, vy, spin, yaw_rate, p_compaction)
         result.extras.update(

@@ -109,10 +109,10 @@ SCHEMA: tuple[ParamSpec, ...] = (
               "Tire section width (Table 1) [m]", 0.01, 3.0),
     ParamSpec("vehicle.tire_section_height_m", "double", 0.552,
               "Tire section height (Table 1) [m]", 0.01, 3.0),
-    ParamSpec("vehicle.tire_deflection_m", "double", 0.03,
+    ParamSpec("vehicle.tire_deflection_m", "double", 0.04,
               "Tire deflection on soil, sets the contact length and pressure (not in the paper; "
-              "calibrated to its Fig. 5-8 results, see docs/paper_reproduction.md: 5 % of the "
-              "section height, the stiff end of the plausible 0.03-0.12 m) [m]", 0.0, 1.0),
+              "calibrated to its Fig. 5-8 results, see docs/paper_reproduction.md: 7 % of the "
+              "section height, in the plausible 0.03-0.12 m) [m]", 0.0, 1.0),
     ParamSpec("vehicle.wheel_names", "string_array", list(_STRYKER_WHEELS),
               "Wheel names, axle 1 at the front, l/r side [-]", structural=True),
     ParamSpec("vehicle.spin_joint_names", "string_array",
@@ -149,20 +149,19 @@ SCHEMA: tuple[ParamSpec, ...] = (
               "Rebound constant (Table 2) [g/cm^3]", 0.0, 0.5),
     ParamSpec("soil.time_constant_s", "double", 0.2,
               "Deformation time constant tau (paper 4.1) [s]", 1e-4, 100.0),
-    ParamSpec("soil.compression_index_g_cm3", "double", 0.15,
+    ParamSpec("soil.compression_index_g_cm3", "double", 0.40,
               "Compression index C, density gained per decade of stress (not in the paper; "
-              "calibrated to its Fig. 5-8 results, see docs/paper_reproduction.md; within the "
-              "0.1-0.4 range of Larson et al. 1980 for fine-grained soils) [g/cm^3]",
+              "calibrated to its Fig. 5-8 results, see docs/paper_reproduction.md: the upper end "
+              "of the 0.1-0.4 range of Larson et al. 1980 for fine-grained soils) [g/cm^3]",
               0.001, 2.0),
-    ParamSpec("soil.preconsolidation_stress_kpa", "double", 5.0,
+    ParamSpec("soil.preconsolidation_stress_kpa", "double", 75.0,
               "Largest stress the undisturbed soil has carried, sigma_k of Eq. 3: the virgin "
               "curve passes through (this stress, bulk density + rebound) at the reference "
               "saturation (not in the paper; calibrated to its Fig. 5-8 results, see "
-              "docs/paper_reproduction.md: a soil that has carried little load) [kPa]",
-              0.1, 10000.0),
+              "docs/paper_reproduction.md) [kPa]", 0.1, 10000.0),
     ParamSpec("soil.reference_saturation_pct", "double", 50.0,
               "Saturation S_k at which the virgin curve was measured (Eq. 3) [%]", 0.0, 100.0),
-    ParamSpec("soil.saturation_slope_g_cm3", "double", 0.28,
+    ParamSpec("soil.saturation_slope_g_cm3", "double", 0.25,
               "S_T of Eq. 3, density change per unit degree of saturation at a given stress "
               "(not in the paper; calibrated to its Fig. 8 result, see "
               "docs/paper_reproduction.md) [g/cm^3]", -5.0, 5.0),
@@ -376,7 +375,8 @@ def load_yaml(path: str | Path, *, node_name: str = NODE_NAME) -> dict[str, Any]
     except FileNotFoundError as err:
         raise ParamError(f"parameter file {path} does not exist") from err
     except (OSError, yaml.YAMLError) as err:
-        raise ParamError(f"parameter file {path} is not readable YAML: {err}") from err
+        reason = " ".join(str(err).split())  # YAML errors span lines; keep one
+        raise ParamError(f"parameter file {path} is not readable YAML: {reason}") from err
     if tree is None:
         tree = {}
     if not isinstance(tree, Mapping):

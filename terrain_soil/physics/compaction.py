@@ -104,6 +104,9 @@ class CompactionLaw:
     """
     Constants of the compaction law for one soil.
 
+    Every field may also be an array that broadcasts with the element arrays,
+    to integrate several soils at once (the paper's calibration does).
+
     Attributes
     ----------
     reference_density_kg_m3 : float

@@ -19,7 +19,13 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["wes_clay_mobility_number", "brixius_mobility_number", "brixius_motion_resistance_ratio", "wes_motion_resistance_ratio"]
+__all__ = [
+    "brixius_mobility_number",
+    "brixius_motion_resistance_ratio",
+    "wes_clay_mobility_number",
+    "wismer_luth_motion_resistance_ratio",
+    "wismer_luth_wheel_numeric",
+]
 
 
 def wes_clay_mobility_number(
@@ -65,21 +71,57 @@ def wes_clay_mobility_number(
     )
 
 
-def wes_motion_resistance_ratio(mobility_number: ArrayLike) -> NDArray[np.float64]:
+def wismer_luth_wheel_numeric(
+    cone_index_pa: ArrayLike, width_m: ArrayLike, diameter_m: ArrayLike, normal_load_n: ArrayLike
+) -> NDArray[np.float64]:
     """
-    Towed motion resistance ratio from a clay-mobility number, ``1.2 / N + 0.04`` [3].
+    Wismer-Luth wheel numeric, ``C_n = CI b d / W``.
 
     Parameters
     ----------
-    mobility_number : array_like
-        Mobility number [-].
+    cone_index_pa : array_like
+        Cone index [Pa].
+    width_m, diameter_m : array_like
+        Tire section width and diameter [m].
+    normal_load_n : array_like
+        Tire load [N].
+
+    Returns
+    -------
+    numpy.ndarray
+        C_n [-].
+
+    References
+    ----------
+    [3].
+    """
+    return (np.asarray(cone_index_pa) * np.asarray(width_m) * np.asarray(diameter_m)
+            / np.asarray(normal_load_n))
+
+
+def wismer_luth_motion_resistance_ratio(wheel_numeric: ArrayLike) -> NDArray[np.float64]:
+    """
+    Towed motion resistance ratio, ``1.2 / C_n + 0.04``, of the Wismer-Luth wheel numeric.
+
+    The fit was made for ``C_n = CI b d / W`` (:func:`wismer_luth_wheel_numeric`),
+    not for the WES clay-mobility number, whose deflection and aspect terms
+    make it smaller.
+
+    Parameters
+    ----------
+    wheel_numeric : array_like
+        C_n [-].
 
     Returns
     -------
     numpy.ndarray
         Motion resistance / load [-].
+
+    References
+    ----------
+    [3].
     """
-    return 1.2 / np.asarray(mobility_number, dtype=float) + 0.04
+    return 1.2 / np.asarray(wheel_numeric, dtype=float) + 0.04
 
 
 def brixius_mobility_number(
