@@ -24,7 +24,7 @@ from terrain_soil.model import TerrainModel, wheel_states_from_vehicle
 
 SPEED_M_S = 3.0
 RADIUS_M = 30.0
-DT_S = 0.001
+DT_S = 0.001  # overridden by --dt-s
 
 
 def drive(model: TerrainModel, steps: int) -> tuple[np.ndarray, object]:
@@ -48,24 +48,30 @@ def drive(model: TerrainModel, steps: int) -> tuple[np.ndarray, object]:
 
 
 def direct_summation(pairs, width_m: float, spacing_m: float) -> tuple[np.ndarray, float]:
-    """Boussinesq point loads summed over each patch on a ``spacing_m`` lattice; (stress, seconds)."""
+    """
+    Boussinesq point loads summed over each patch; (stress, seconds).
+
+    The lattice spacing is ``spacing_m`` but at most a sixth of the element's depth, so
+    that the sum resolves the patch edges even just below the surface.
+    """
     xi, eta, depth, pressure, length, _sigma, valid = pairs
     start = time.perf_counter()
     out = np.zeros(xi.shape)
     for w in range(xi.shape[0]):
-        nx = max(1, int(round(length[w] / spacing_m)))
-        ny = max(1, int(round(width_m / spacing_m)))
-        px = ((np.arange(nx) + 0.5) / nx - 0.5) * length[w]
-        py = ((np.arange(ny) + 0.5) / ny - 0.5) * width_m
-        gx, gy = (a.ravel() for a in np.meshgrid(px, py))
-        load = pressure[w] * length[w] * width_m / (nx * ny)
-        x = xi[w].astype(float)
-        y = eta[w].astype(float)
-        z = depth[w].astype(float)
-        for lo in range(0, len(x), 256):
-            sl = slice(lo, lo + 256)
-            r = np.hypot(x[sl, None] - gx[None, :], y[sl, None] - gy[None, :])
-            out[w, sl] = physics.boussinesq_sigma_z(load, r, z[sl, None]).sum(axis=1)
+        for z_layer in np.unique(depth[w]):
+            members = np.flatnonzero(depth[w] == z_layer)
+            h = min(spacing_m, float(z_layer) / 6.0)
+            nx = max(1, int(round(length[w] / h)))
+            ny = max(1, int(round(width_m / h)))
+            px = ((np.arange(nx) + 0.5) / nx - 0.5) * length[w]
+            py = ((np.arange(ny) + 0.5) / ny - 0.5) * width_m
+            gx, gy = (a.ravel() for a in np.meshgrid(px, py))
+            load = pressure[w] * length[w] * width_m / (nx * ny)
+            for lo in range(0, len(members), 64):
+                idx = members[lo:lo + 64]
+                r = np.hypot(xi[w, idx].astype(float)[:, None] - gx[None, :],
+                             eta[w, idx].astype(float)[:, None] - gy[None, :])
+                out[w, idx] = physics.boussinesq_sigma_z(load, r, float(z_layer)).sum(axis=1)
     return out * valid, time.perf_counter() - start
 
 
@@ -85,16 +91,22 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[1])
     parser.add_argument("--steps", type=int, default=2000, help="measured steps per grid")
     parser.add_argument("--warmup-steps", type=int, default=1000, help="steps before measuring")
+    parser.add_argument("--dt-s", type=float, default=0.001,
+                        help="model step [s]; 0.001 is a 1 kHz loop, 0.01 the node's 100 Hz")
+    parser.add_argument("--grids-m", type=float, nargs="+", default=[0.10, 0.05, 0.025],
+                        help="grid resolutions to run [m]")
     parser.add_argument("--spacing-m", type=float, default=0.005,
                         help="lattice spacing of the direct summation [m]")
     args = parser.parse_args(argv)
+    global DT_S
+    DT_S = args.dt_s
     print(f"TerrainModel.step, Stryker 8 wheels, {SPEED_M_S} m/s on R = {RADIUS_M} m, dt = "
           f"{DT_S * 1e3:g} ms, one core (pid {os.getpid()}), numpy {np.__version__}")
     header = ("| grid | median step | p99 step | elements | stress kernel | direct summation "
               "| speed ratio | max rel. diff (sigma >= 1 % p) | max diff / p |")
     print(header)
     print("|" + "---|" * 9)
-    for res in (0.10, 0.05, 0.025):
+    for res in args.grids_m:
         model = TerrainModel({"grid.resolution_m": res})
         drive(model, args.warmup_steps)
         times, result = drive(model, args.steps)

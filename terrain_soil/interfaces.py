@@ -251,7 +251,8 @@ class InputTracker:
         twist = _Twist(stamp_s, float(t.linear.x), float(t.linear.y), float(t.angular.z))
         quat_norm = q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w
         pose_now = (float(p.x), float(p.y), yaw_from_quaternion(q) if quat_norm > 0.5 else 0.0)
-        pose_absent = quat_norm < 0.5 or pose_now == (0.0, 0.0, 0.0)
+        # All zero means "no pose" only while moving: a vehicle may stand at the origin.
+        pose_absent = quat_norm < 0.5 or (pose_now == (0.0, 0.0, 0.0) and speed > 0.05)
         frozen = self._odom_pose_prev == pose_now and speed > 0.05
         if not self._external_pose:
             if pose_absent or frozen:

@@ -112,10 +112,11 @@ class WheelStates:
     def as_arrays(self, n: int) -> tuple[NDArray, ...]:
         """The fields as float64 arrays of length n; raises ModelError otherwise."""
         names = ("x_m", "y_m", "heading_rad", "vx_m_s", "vy_m_s", "spin_rad_s", "yaw_rate_rad_s")
+        table = np.empty((len(names), n))
         try:
-            table = np.array([np.broadcast_to(np.asarray(getattr(self, k), dtype=np.float64), (n,))
-                              for k in names])
-        except ValueError as err:
+            for row, k in zip(table, names):
+                row[...] = getattr(self, k)
+        except (ValueError, TypeError) as err:
             shapes = {k: np.shape(getattr(self, k)) for k in names}
             raise ModelError(f"wheel states must have one entry per wheel ({n}), got {shapes}") from err
         if not np.isfinite(table).all():
@@ -277,33 +278,50 @@ _PAD_QUANTUM = 256
 
 @dataclass(frozen=True)
 class _StencilSet:
-    """The stencils of all wheels stacked into (wheels, elements) arrays."""
+    """The stencils of all wheels stacked into (wheels, elements) arrays, with per-element
+    constants of their layers."""
 
     dx: NDArray
     dy: NDArray
     layer: NDArray
+    level: NDArray
+    level_index: NDArray
+    owner_layer: NDArray
     depth_m: NDArray
     offset_x_m: NDArray
     offset_y_m: NDArray
+    inv_cell_m: NDArray
     valid: NDArray
     half_extent_cells: NDArray
     thickness_m: NDArray
+    volume_factor: NDArray
+    n_levels: int
 
     @classmethod
-    def stack(cls, stencils: list[_Stencil], layer_thickness_m: NDArray) -> _StencilSet:
+    def stack(cls, stencils: list[_Stencil], grid: SoilGrid) -> _StencilSet:
         capacity = max(len(st.dx) for st in stencils)
         sts = [st.padded(capacity) for st in stencils]
+        n = len(sts)
         layer = np.stack([st.layer for st in sts])
+        level = grid.layer_level[layer]
+        n_levels = int(grid.layer_level.max()) + 1
+        cell = grid.layer_cell_m[layer]
         return cls(
             dx=np.stack([st.dx for st in sts]),
             dy=np.stack([st.dy for st in sts]),
             layer=layer,
+            level=level,
+            level_index=np.arange(n)[:, None] * n_levels + level,
+            owner_layer=np.arange(n)[:, None] * grid.n_layers + layer,
             depth_m=np.stack([st.depth_m for st in sts]),
             offset_x_m=np.stack([st.offset_x_m for st in sts]),
             offset_y_m=np.stack([st.offset_y_m for st in sts]),
+            inv_cell_m=(1.0 / cell).astype(np.float32),
             valid=np.stack([st.valid for st in sts]),
             half_extent_cells=np.array([st.half_extent_cells for st in sts]),
-            thickness_m=layer_thickness_m[layer],
+            thickness_m=grid.layer_thickness_m[layer],
+            volume_factor=grid.layer_thickness_m[layer] * cell * cell * grid.initial_density_kg_m3,
+            n_levels=n_levels,
         )
 
 
@@ -400,6 +418,7 @@ class TerrainModel:
             v["grid.layer_bottoms_m"],
             self._params.bulk_density_kg_m3,
             v["soil.preconsolidation_stress_kpa"] * 1e3,
+            v["grid.coarsen_depth_ratio"],
         )
 
     def update_parameters(self, changes: Mapping[str, Any]) -> None:
@@ -455,39 +474,42 @@ class TerrainModel:
         half_b = 0.5 * self._width_m
         reach = self._params["grid.reach_depth_ratio"]
         angle = (heading_bin + 0.5) * _HEADING_BIN_RAD
-        # Slack covers the heading bin (rotation by half a bin) and the patch centre
-        # lying anywhere in its cell.
-        slack = math.hypot(half_l, half_b) * math.sin(0.5 * _HEADING_BIN_RAD) + res * math.sqrt(0.5)
-        margins = reach * grid.layer_depth_m + slack
-        extent = math.hypot(half_l, half_b) + margins.max()
-        m = int(math.ceil(extent / res)) + 1
-        off = np.arange(-m, m + 1)
-        gx, gy = np.meshgrid(off, off, indexing="xy")
-        gx, gy = gx.ravel(), gy.ravel()
         c, s = math.cos(angle), math.sin(angle)
-        px, py = gx * res, gy * res
-        xi = c * px + s * py
-        eta = -s * px + c * py
-        dist = np.hypot(np.maximum(np.abs(xi) - half_l, 0.0), np.maximum(np.abs(eta) - half_b, 0.0))
+        half_diag = math.hypot(half_l, half_b)
         dx, dy, layer = [], [], []
-        for k, margin in enumerate(margins):
+        half_extent = 0
+        for k, (depth, cell, level) in enumerate(
+                zip(grid.layer_depth_m, grid.layer_cell_m, grid.layer_level)):
+            # Slack covers the heading bin (rotation by half a bin) and the patch centre
+            # lying anywhere in its cell of this layer.
+            margin = reach * depth + half_diag * math.sin(0.5 * _HEADING_BIN_RAD) + cell * math.sqrt(0.5)
+            m = int(math.ceil((half_diag + margin) / cell)) + 1
+            off = np.arange(-m, m + 1)
+            gx, gy = (a.ravel() for a in np.meshgrid(off, off, indexing="xy"))
+            px, py = gx * cell, gy * cell
+            xi = c * px + s * py
+            eta = -s * px + c * py
+            dist = np.hypot(np.maximum(np.abs(xi) - half_l, 0.0),
+                            np.maximum(np.abs(eta) - half_b, 0.0))
             keep = dist <= margin
             dx.append(gx[keep])
             dy.append(gy[keep])
             layer.append(np.full(int(keep.sum()), k))
+            half_extent = max(half_extent, (m + 1) << int(level))
         lay = np.concatenate(layer).astype(np.int64)
         sdx = np.concatenate(dx).astype(np.int64)
         sdy = np.concatenate(dy).astype(np.int64)
+        cell_of_element = grid.layer_cell_m[lay]
         st = _Stencil(
             dx=sdx,
             dy=sdy,
             layer=lay,
             depth_m=grid.layer_depth_m[lay].astype(np.float32),
-            offset_x_m=(sdx * res).astype(np.float32),
-            offset_y_m=(sdy * res).astype(np.float32),
+            offset_x_m=(sdx * cell_of_element).astype(np.float32),
+            offset_y_m=(sdy * cell_of_element).astype(np.float32),
             valid=np.ones(len(lay), dtype=np.float32),
             size=len(lay),
-            half_extent_cells=m,
+            half_extent_cells=half_extent,
         ).padded(-(-len(lay) // _PAD_QUANTUM) * _PAD_QUANTUM)
         self._stencils[key] = st
         return st
@@ -565,9 +587,13 @@ class TerrainModel:
         elem, rep, unique, u_elem = topo.elem, topo.rep, topo.unique, topo.u_elem
 
         # Element positions in each patch frame: small numbers, so float32 is exact enough.
+        # base_*[w, level]: centre of the patch-centre cell of that level, from the patch centre.
         f32 = np.float32
-        ex = ((ccx + 0.5) * res - pcx).astype(f32)[:, None] + st.offset_x_m
-        ey = ((ccy + 0.5) * res - pcy).astype(f32)[:, None] + st.offset_y_m
+        cell = res * 2.0 ** np.arange(st.n_levels)
+        base_x = (((ccx[:, None] >> np.arange(st.n_levels)) + 0.5) * cell - pcx[:, None]).astype(f32)
+        base_y = (((ccy[:, None] >> np.arange(st.n_levels)) + 0.5) * cell - pcy[:, None]).astype(f32)
+        ex = base_x.reshape(-1).take(st.level_index) + st.offset_x_m
+        ey = base_y.reshape(-1).take(st.level_index) + st.offset_y_m
         cw = c.astype(f32)[:, None]
         sw = s.astype(f32)[:, None]
         xi = cw * ex + sw * ey
@@ -613,19 +639,22 @@ class TerrainModel:
         per_stress = u_power / np.maximum(positive_total.take(unique), 1e-300)
         p_compaction = (per_stress.take(topo.inverse) * positive).reshape(n, -1).sum(axis=1)
 
-        # Sinkage: compression of the columns under each patch, each column weighted by
-        # the share of its cell inside the patch (a box filter), so that the estimate
-        # does not jump as cells enter and leave a patch at an oblique heading.
-        inv_res = f32(1.0 / res)
-        cover = (np.clip(0.5 + (0.5 * col(length) - np.abs(xi)) * inv_res, 0.0, 1.0)
-                 * np.clip(0.5 + (0.5 * f32(width) - np.abs(eta)) * inv_res, 0.0, 1.0) * valid)
+        # Sinkage: the compression of the soil under each patch, layer by layer the mean of
+        # the cells weighted by the share of each cell inside the patch (a box filter), so
+        # that it does not jump as cells enter and leave a patch at an oblique heading.
+        inv_cell = st.inv_cell_m
+        cover = (np.clip(0.5 + (0.5 * col(length) - np.abs(xi)) * inv_cell, 0.0, 1.0)
+                 * np.clip(0.5 + (0.5 * f32(width) - np.abs(eta)) * inv_cell, 0.0, 1.0) * valid)
         where = np.flatnonzero(cover)
         weight = cover.reshape(-1).take(where).astype(np.float64)
         compression = st.thickness_m.reshape(-1).take(where) * (
             1.0 - grid.initial_density_kg_m3 / rho_new.take(topo.inverse.take(where)))
-        owner = where // cover.shape[1]
-        area = np.bincount(owner, weight * (layer.reshape(-1).take(where) == 0), minlength=n)
-        sinkage = np.bincount(owner, compression * weight, minlength=n) / np.maximum(area, 1e-12)
+        bins = st.owner_layer.reshape(-1).take(where)
+        n_bins = n * grid.n_layers
+        covered = np.bincount(bins, weight, minlength=n_bins)
+        per_layer = np.bincount(bins, compression * weight, minlength=n_bins) / np.maximum(
+            covered, 1e-12)
+        sinkage = per_layer.reshape(n, grid.n_layers).sum(axis=1)
 
         result = self._wheel_forces(dt, t1, sinkage, vx, vy, spin, yaw_rate, p_compaction)
         result.extras.update(
@@ -662,8 +691,11 @@ class TerrainModel:
             return self._topology_cache
         t = grid.tile_cells
         half = st.half_extent_cells
+        # A coarse layer's element lives at its cell's anchor column.
+        cx = ((ccx[:, None] >> st.level) + st.dx) << st.level
+        cy = ((ccy[:, None] >> st.level) + st.dy) << st.level
         elem = grid.element_index(
-            ccx[:, None] + st.dx, ccy[:, None] + st.dy, st.layer,
+            cx, cy, st.layer,
             (ccx - half) // t, (ccy - half) // t, (ccx + half) // t, (ccy + half) // t,
         ).ravel()
         order = np.arange(len(elem))
@@ -676,8 +708,7 @@ class TerrainModel:
         topo = _Topology(
             elem=elem, rep=rep, unique=unique, u_elem=elem.take(unique),
             inverse=position.take(rep),
-            u_volume_factor=st.thickness_m.reshape(-1).take(unique)
-            * (grid.column_area_m2 * grid.initial_density_kg_m3),
+            u_volume_factor=st.volume_factor.reshape(-1).take(unique),
         )
         self._topology_key = key
         self._topology_cache = topo
@@ -688,7 +719,7 @@ class TerrainModel:
         key = (hbin.tobytes(), lbin.tobytes())
         if key != self._stack_key:
             stencils = [self._stencil(int(h), int(k)) for h, k in zip(hbin, lbin)]
-            self._stack = _StencilSet.stack(stencils, self._grid.layer_thickness_m)
+            self._stack = _StencilSet.stack(stencils, self._grid)
             self._stack_key = key
         return self._stack
 

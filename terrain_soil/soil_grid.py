@@ -10,6 +10,12 @@ the area driven and not with the extent of the world. Cell indices are int64
 and positions float64, so UTM-sized coordinates (x ~ 4e5 m, y ~ 3e6 m) lose no
 precision.
 
+Deep layers may be coarser: the stress at depth z varies horizontally over a
+length of order z, so a layer's cells are 2^level columns wide, the largest
+that stays within ``coarsen_depth_ratio`` x its depth. The element of a coarse
+cell lives at the cell's first (anchor) column and is shared by all of the
+cell's columns.
+
 Each layer keeps its mass: its thickness is ``h0 * rho0 / rho``, so a column's
 mass never changes and its compression is the rut depth.
 
@@ -63,6 +69,7 @@ class SoilGrid:
         layer_bottoms_m: list[float] | NDArray,
         initial_density_kg_m3: float,
         initial_max_stress_pa: float,
+        coarsen_depth_ratio: float = 0.0,
     ) -> None:
         self.resolution_m = float(resolution_m)
         self.tile_cells = int(tile_cells)
@@ -72,6 +79,11 @@ class SoilGrid:
         self.layer_depth_m = 0.5 * (bottoms + tops)
         self.layer_bottoms_m = bottoms
         self.n_layers = len(bottoms)
+        self.layer_level = np.array(
+            [self._level(z, coarsen_depth_ratio) for z in self.layer_depth_m], dtype=np.int64)
+        # Cells of layer k are 2**level[k] columns wide; only the cell's first column
+        # (its anchor) stores the element of a coarse layer.
+        self.layer_cell_m = self.resolution_m * 2.0**self.layer_level
         self.initial_density_kg_m3 = float(initial_density_kg_m3)
         self.initial_max_stress_pa = float(initial_max_stress_pa)
         self.cells_per_tile = self.tile_cells**2
@@ -79,6 +91,14 @@ class SoilGrid:
         self._slots: dict[tuple[int, int], int] = {}
         self._tile_keys: list[tuple[int, int]] = []
         self._allocate(16)
+
+    def _level(self, depth_m: float, ratio: float) -> int:
+        """Coarsening level of a layer: cells of at most ``ratio`` x depth, tiles stay whole."""
+        level = 0
+        while (self.resolution_m * 2 ** (level + 1) <= ratio * depth_m
+               and self.tile_cells % 2 ** (level + 1) == 0):
+            level += 1
+        return level
 
     # --- storage ------------------------------------------------------------
     def _allocate(self, capacity: int) -> None:
@@ -255,7 +275,13 @@ class SoilGrid:
         local = np.arange(self.cells_per_tile)
         cx = (keys[:, 0:1] * t + local[None, :] % t).ravel()
         cy = (keys[:, 1:2] * t + local[None, :] // t).ravel()
-        dens = self.density[:n].transpose(0, 2, 1).reshape(-1, self.n_layers)
+        dens = np.empty((n, self.cells_per_tile, self.n_layers))
+        lx, ly = local % t, local // t
+        for k, level in enumerate(self.layer_level):
+            mask = ~((1 << int(level)) - 1)
+            anchor = (ly & mask) * t + (lx & mask)
+            dens[:, :, k] = self.density[:n, k, :][:, anchor]
+        dens = dens.reshape(-1, self.n_layers)
         rut = (self.layer_thickness_m[None, :] * (1.0 - self.initial_density_kg_m3 / dens)).sum(1)
         return {
             "x_m": (cx + 0.5) * self.resolution_m,
@@ -274,7 +300,7 @@ class SoilGrid:
     # --- persistence -------------------------------------------------------------
     def _signature(self) -> NDArray:
         return np.concatenate(([self.resolution_m, self.tile_cells, self.initial_density_kg_m3],
-                               self.layer_bottoms_m))
+                               self.layer_bottoms_m, self.layer_level))
 
     def save(self, path: str | Path, now_s: float, time_constant_s: float) -> None:
         """
