@@ -1,0 +1,279 @@
+"""
+The terrain_soil demo: ``terrain-soil-demo [--out DIR]``.
+
+Starts the terrain node and the demo vehicle as subprocesses in a ROS domain
+of their own on loopback only (:mod:`terrain_soil.ros_env`), lets the vehicle
+drive the default scenario (a figure-eight that crosses its own rut) in closed
+loop with the node, records the node's outputs, and then writes into DIR the
+output bag (the writer of :mod:`terrain_soil.bag_eval`), ``wheels.csv``,
+``summary.json`` and the plots (the summary and plot functions of the bag
+tool), and prints a per-wheel table. Subprocesses are stopped on every exit.
+
+Time: the vehicle owns a simulated ``/clock`` and the node runs with
+``use_sim_time``. The node then integrates exactly the time the vehicle
+simulates, its stamps and the vehicle's agree, and a slow or loaded machine
+only makes the demo take longer instead of changing the physics.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from types import FrameType
+from typing import Any
+
+import numpy as np
+
+from terrain_soil import interfaces, ros_env
+from terrain_soil.params import ParamError, TerrainParams
+from terrain_soil.scenarios import DEFAULT_SCENARIO, ScenarioError, get_scenario
+
+__all__ = ["DemoError", "build_parser", "main", "run_demo"]
+
+
+class DemoError(RuntimeError):
+    """The demo could not run (a process did not start or did not finish in time)."""
+
+
+def default_params_file() -> Path:
+    """``config/stryker_cl.yaml`` of the installed share or the source tree."""
+    return interfaces.msg_config_dir().parent / "config" / "stryker_cl.yaml"
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``terrain-soil-demo`` argument parser."""
+    p = argparse.ArgumentParser(
+        prog="terrain-soil-demo",
+        description="Run the terrain node with the demo vehicle on a scenario (loopback only) and "
+                    "write the node's outputs, a per-wheel table, wheels.csv, summary.json and plots.")
+    p.add_argument("--out", type=Path, default=Path("out/demo"), help="output folder (default out/demo)")
+    p.add_argument("--params", type=Path, default=None,
+                   help="parameters file (default config/stryker_cl.yaml)")
+    p.add_argument("--scenario", default=DEFAULT_SCENARIO, help=f"scenario (default {DEFAULT_SCENARIO})")
+    p.add_argument("--duration-s", type=float, default=None,
+                   help="cut the scenario after this much simulated time [s]")
+    p.add_argument("--real-time-factor", type=float, default=1.0,
+                   help="simulated seconds per wall second [-]")
+    p.add_argument("--timeout-s", type=float, default=None,
+                   help="wall-time limit of the drive (default: 3 x the scenario + 60 s) [s]")
+    return p
+
+
+class _Recorder:
+    """This process's rclpy side: records the node's outputs and the vehicle's odometry."""
+
+    def __init__(self, params: TerrainParams) -> None:
+        import rclpy
+        from nav_msgs.msg import Odometry
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.parameter import Parameter
+        from rclpy.qos import QoSProfile
+
+        from terrain_soil.replay import OutputRecorder
+
+        self._rclpy = rclpy
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        sim_time = Parameter("use_sim_time", Parameter.Type.BOOL, True)
+        self.node = rclpy.create_node("terrain_soil_demo_recorder", context=self.context,
+                                      parameter_overrides=[sim_time])
+        self.outputs = OutputRecorder(self.node, params)
+        self.poses: list[tuple[int, float, float]] = []
+        odom_topic = interfaces.load_topic_config()["inputs"]["odometry"]["topic"]
+        self.node.create_subscription(Odometry, odom_topic, self._on_odom, QoSProfile(depth=1000))
+        self._executor = SingleThreadedExecutor(context=self.context)
+        self._executor.add_node(self.node)
+        self._thread = threading.Thread(target=self._executor.spin, daemon=True)
+        self._thread.start()
+
+    def _on_odom(self, msg: Any) -> None:
+        t_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        self.poses.append((t_ns, msg.pose.pose.position.x, msg.pose.pose.position.y))
+
+    def wait_for_node(self, topic: str, timeout_s: float) -> None:
+        deadline = time.monotonic() + timeout_s
+        while self.node.count_publishers(topic) == 0:
+            if time.monotonic() > deadline:
+                raise DemoError(f"the terrain node did not come up: nobody publishes {topic} after "
+                                f"{timeout_s:g} s")
+            time.sleep(0.05)
+
+    def close(self) -> None:
+        self._executor.shutdown(timeout_sec=2.0)
+        # The spin thread must be gone before the node and the context it waits on.
+        self._thread.join(timeout=5.0)
+        self.node.destroy_node()
+        self._rclpy.try_shutdown(context=self.context)
+
+
+def _stop(proc: subprocess.Popen[bytes] | None, timeout_s: float = 10.0) -> None:
+    """SIGINT (a clean rclpy shutdown), then SIGKILL if it does not end."""
+    if proc is None or proc.poll() is not None:
+        return
+    proc.send_signal(signal.SIGINT)
+    try:
+        proc.wait(timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait(timeout=timeout_s)
+
+
+def _rut_columns(maps: list[tuple[int, Any]], resolution_m: float) -> dict[str, np.ndarray]:
+    """Soil columns from the node's soil-map clouds, the newest value of every column kept."""
+    newest: dict[tuple[int, int], tuple[float, float, float]] = {}
+    for _, cloud in maps:
+        dtype = np.dtype([(f.name, "<f4") for f in cloud.fields])
+        points = np.frombuffer(bytes(cloud.data), dtype=dtype)
+        for x, y, rut in zip(points["x"].astype(float), points["y"].astype(float),
+                             points["rut_depth"].astype(float)):
+            newest[(int(np.floor(x / resolution_m)), int(np.floor(y / resolution_m)))] = (x, y, rut)
+    values = np.array(list(newest.values()), dtype=float).reshape(-1, 3)
+    return {"x_m": values[:, 0], "y_m": values[:, 1], "rut_depth_m": values[:, 2]}
+
+
+def run_demo(out_dir: Path, params_file: Path, *, scenario: str = DEFAULT_SCENARIO,
+             duration_s: float | None = None, real_time_factor: float = 1.0,
+             timeout_s: float | None = None, stream: Any = sys.stdout) -> dict[str, Any]:
+    """
+    Run the node and the demo vehicle, record, and write the outputs.
+
+    Parameters
+    ----------
+    out_dir : Path
+        Output folder (created).
+    params_file : Path
+        Parameters of the node and the vehicle.
+    scenario : str
+        Scenario name.
+    duration_s : float, optional
+        Cut the scenario after this much simulated time [s].
+    real_time_factor : float, default 1.0
+        Simulated seconds per wall second [-].
+    timeout_s : float, optional
+        Wall-time limit of the drive [s].
+    stream : file, default sys.stdout
+        Where the table goes.
+
+    Returns
+    -------
+    dict
+        The summary.
+
+    Raises
+    ------
+    DemoError
+        When a process fails or the drive does not finish in time.
+    """
+    from terrain_soil import bag_eval
+
+    params = TerrainParams.from_yaml(params_file)
+    plan = get_scenario(scenario)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    domain = ros_env.reserve_domain_id()
+    # Set here, before rclpy starts in this process, and passed to both children.
+    ros_env.set_loopback_env(domain)
+    env = ros_env.loopback_env(domain)
+    cfg = interfaces.load_topic_config()
+    outputs = cfg["outputs"]
+    node_cmd = [sys.executable, "-m", "terrain_soil.node", "--ros-args", "--params-file",
+                str(params_file), "-p", "use_sim_time:=true"]
+    vehicle_cmd = [sys.executable, "-m", "terrain_soil.demo_vehicle", "--scenario", plan.name,
+                   "--params", str(params_file), "--real-time-factor", str(real_time_factor)]
+    if duration_s is not None:
+        vehicle_cmd += ["--duration-s", str(duration_s)]
+    sim_s = duration_s if duration_s is not None else plan.length_m / max(
+        abs(leg.speed_m_s) for leg in plan.legs) + 10.0
+    limit_s = timeout_s if timeout_s is not None else 3.0 * sim_s / real_time_factor + 60.0
+    logs = out_dir / "logs"
+    logs.mkdir(exist_ok=True)
+    node_proc = vehicle_proc = None
+    recorder = None
+    try:
+        with open(logs / "node.log", "wb") as node_log, open(logs / "vehicle.log", "wb") as vehicle_log:
+            node_proc = subprocess.Popen(node_cmd, env=env, stdout=node_log, stderr=subprocess.STDOUT)
+            recorder = _Recorder(params)
+            recorder.wait_for_node(outputs["wheel_snapshot"]["topic"], 60.0)
+            vehicle_proc = subprocess.Popen(vehicle_cmd, env=env, stdout=vehicle_log,
+                                            stderr=subprocess.STDOUT)
+            try:
+                code = vehicle_proc.wait(timeout=limit_s)
+            except subprocess.TimeoutExpired as err:
+                raise DemoError(f"the drive did not finish within {limit_s:.0f} s of wall time; see "
+                                f"{logs}") from err
+            if code != 0:
+                raise DemoError(f"the demo vehicle exited with {code}; see {logs / 'vehicle.log'}")
+            if node_proc.poll() is not None:
+                raise DemoError(f"the terrain node exited with {node_proc.returncode}; see "
+                                f"{logs / 'node.log'}")
+            # The node's last outputs are still on their way.
+            time.sleep(1.0)
+            _stop(node_proc)
+        recorder.close()
+        recorded = recorder.outputs
+        bag_path = recorded.write_bag(out_dir / bag_eval.OUTPUT_BAG_NAME)
+    finally:
+        _stop(vehicle_proc)
+        _stop(node_proc)
+        if recorder is not None and recorder.context.ok():
+            recorder.close()
+    store = bag_eval.jazzy_typestore()
+
+    def decode(key: str) -> list[tuple[int, Any]]:
+        topic, msgtype = outputs[key]["topic"], outputs[key]["type"]
+        return [(t, store.deserialize_cdr(raw, msgtype)) for t, raw in recorded.messages[topic]]
+
+    snapshots, totals = decode("wheel_snapshot"), decode("vehicle_totals")
+    if not snapshots:
+        raise DemoError(f"the terrain node sent no snapshots; see {logs / 'node.log'}")
+    log = bag_eval.log_from_output_messages(params.wheel_names, snapshots, totals,
+                                            poses=sorted(recorder.poses))
+    resolution = params["grid.resolution_m"]
+    columns = _rut_columns(decode("soil_map"), resolution)
+    span_s = (snapshots[-1][0] - snapshots[0][0]) * 1e-9
+    summary = bag_eval.summarize(log, duration_s=span_s, rate_hz=params["update_rate_hz"], extra={
+        "scenario": plan.name, "source": "live: terrain_soil node with terrain_soil_demo_vehicle",
+        "notes": ["input rejections are counted by the node (see its /diagnostics)"],
+    })
+    files = [bag_path] + bag_eval.write_outputs(out_dir, log, summary, None, title=plan.name,
+                                                rut_columns=columns, resolution_m=resolution)
+    print(f"scenario {plan.name}: {plan.description}", file=stream)
+    print(f"{summary['steps']} node ticks over {span_s:.2f} s of simulated time, "
+          f"{summary['distance_m']:.2f} m driven, {1e-3 * summary['energy_j']:.2f} kJ into the soil",
+          file=stream)
+    print(bag_eval.format_wheel_table(summary), file=stream)
+    print(f"wrote {', '.join(p.name for p in files)} to {out_dir}", file=stream)
+    return summary
+
+
+def _raise_exit(signum: int, frame: FrameType | None) -> None:
+    raise SystemExit(128 + signum)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``terrain-soil-demo``; 0 on success, 2 for bad options, 1 when the run fails."""
+    args = build_parser().parse_args(argv)
+    # SIGTERM unwinds like Ctrl-C, so the finally blocks stop the subprocesses.
+    signal.signal(signal.SIGTERM, _raise_exit)
+    try:
+        run_demo(args.out, args.params or default_params_file(), scenario=args.scenario,
+                 duration_s=args.duration_s, real_time_factor=args.real_time_factor,
+                 timeout_s=args.timeout_s)
+    except (ParamError, ScenarioError) as err:
+        print(f"terrain-soil-demo: error: {err}", file=sys.stderr)
+        return 2
+    except DemoError as err:
+        print(f"terrain-soil-demo: error: {err}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        return 130
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

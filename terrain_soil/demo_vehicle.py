@@ -1,0 +1,285 @@
+"""
+The demo vehicle: a Stryker-like 8x8 that drives a scenario for the terrain node.
+
+``terrain_soil_demo_vehicle --scenario NAME`` runs a ROS 2 node that publishes
+``/clock`` (100 Hz), ``sensor_msgs/JointState`` (the eight wheel spin joints) and
+``nav_msgs/Odometry`` (50 Hz) as a simulator would, and subscribes to the terrain
+node's per-wheel wrenches: their summed ``force_x`` works against the drive
+force of a saturated speed controller, so soft soil and ruts slow the vehicle
+down (closed loop; ``--open-loop`` ignores them). It owns the simulated clock:
+the terrain node runs with ``use_sim_time``.
+
+``terrain_soil_demo_vehicle --scenario NAME --write-bag DIR [--storage mcap|sqlite3]``
+writes the same drive (kinematic, no soil feedback) straight to a rosbag2 for
+``terrain-soil-eval`` and the tests, without rclpy.
+
+The kinematics live in :mod:`terrain_soil.scenarios`; this module is an adapter.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from terrain_soil import interfaces
+from terrain_soil.params import ParamError, TerrainParams
+from terrain_soil.scenarios import (
+    DEFAULT_SCENARIO,
+    ScenarioError,
+    ScenarioRunner,
+    get_scenario,
+    run_scenario,
+    scenario_names,
+)
+
+__all__ = ["build_parser", "main"]
+
+NODE_NAME = "terrain_soil_demo_vehicle"
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The command-line parser (ROS arguments after ``--ros-args`` are left to rclpy)."""
+    p = argparse.ArgumentParser(
+        prog="terrain_soil_demo_vehicle",
+        description="A Stryker-like 8x8 demo vehicle: publishes /clock, JointState and Odometry for "
+                    "a scenario (closed loop on the terrain node's wheel wrenches), or writes the "
+                    "scenario to a bag.")
+    p.add_argument("--scenario", default=DEFAULT_SCENARIO,
+                   help=f"scenario name (default {DEFAULT_SCENARIO}; --list shows all)")
+    p.add_argument("--list", action="store_true", help="list the scenarios and exit")
+    p.add_argument("--params", type=Path, default=None,
+                   help="parameters file of the vehicle (default: the schema's Stryker)")
+    p.add_argument("--rate-hz", type=float, default=50.0,
+                   help="rate of the clock, JointState and Odometry [Hz]")
+    p.add_argument("--clock-rate-hz", type=float, default=100.0,
+                   help="rate of /clock and of the vehicle dynamics in the live run; a multiple of "
+                        "--rate-hz, and at least the node's update_rate_hz so that every node tick "
+                        "sees its own clock step [Hz]")
+    p.add_argument("--duration-s", type=float, default=None,
+                   help="stop after this much simulated time even if the scenario goes on [s]")
+    p.add_argument("--write-bag", type=Path, default=None, metavar="DIR",
+                   help="write the scenario to this rosbag2 folder instead of publishing")
+    p.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap",
+                   help="storage of --write-bag")
+    p.add_argument("--open-loop", action="store_true",
+                   help="ignore the terrain node's wrenches (drive the planned speed)")
+    p.add_argument("--real-time-factor", type=float, default=1.0,
+                   help="simulated seconds per wall second of the live run [-]")
+    p.add_argument("--start-delay-s", type=float, default=1.0,
+                   help="wall time to stand still once the terrain node is seen (up to 30 s of "
+                        "waiting for it), so that it matches every topic before the drive [s]")
+    return p
+
+
+def _params(path: Path | None) -> TerrainParams:
+    return TerrainParams.from_yaml(path) if path else TerrainParams.from_mapping({})
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the demo vehicle; 0 on success, 2 for bad options."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    ros_args: list[str] = []
+    if "--ros-args" in argv:
+        cut = argv.index("--ros-args")
+        argv, ros_args = argv[:cut], argv[cut:]
+    args = build_parser().parse_args(argv)
+    if args.list:
+        for name in scenario_names():
+            print(f"{name:<20} {get_scenario(name).description}")
+        return 0
+    try:
+        params = _params(args.params)
+        scenario = get_scenario(args.scenario)
+        if not (args.rate_hz > 0.0 and args.real_time_factor > 0.0 and args.clock_rate_hz >= args.rate_hz):
+            raise ScenarioError("--rate-hz and --real-time-factor must be positive and "
+                                "--clock-rate-hz at least --rate-hz")
+    except (ParamError, ScenarioError) as err:
+        print(f"terrain_soil_demo_vehicle: error: {err}", file=sys.stderr)
+        return 2
+    if args.write_bag is not None:
+        return _write_bag(args, params, scenario)
+    return _run_live(args, params, scenario, ros_args)
+
+
+def _write_bag(args: argparse.Namespace, params: TerrainParams, scenario: Any) -> int:
+    # Only this path needs rosbags; the live path needs rclpy only.
+    from terrain_soil.bag_eval import BagEvalError, write_input_bag
+
+    if args.write_bag.exists():
+        print(f"terrain_soil_demo_vehicle: error: {args.write_bag} exists; choose a new folder",
+              file=sys.stderr)
+        return 2
+    try:
+        write_input_bag(args.write_bag, run_scenario(scenario, params, rate_hz=args.rate_hz,
+                                                     duration_s=args.duration_s),
+                        params, storage=args.storage)
+    except BagEvalError as err:
+        print(f"terrain_soil_demo_vehicle: error: {err}", file=sys.stderr)
+        return 2
+    print(f"wrote scenario {scenario.name} ({args.storage}) to {args.write_bag}")
+    return 0
+
+
+def _run_live(args: argparse.Namespace, params: TerrainParams, scenario: Any,
+              ros_args: list[str]) -> int:
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+
+    if "FASTRTPS_DEFAULT_PROFILES_FILE" not in os.environ or "ROS_DOMAIN_ID" not in os.environ:
+        print("terrain_soil_demo_vehicle: warning: FASTRTPS_DEFAULT_PROFILES_FILE / ROS_DOMAIN_ID "
+              "not set; DDS traffic may leave this machine (see terrain_soil.ros_env)",
+              file=sys.stderr)
+    rclpy.init(args=["terrain_soil_demo_vehicle", *ros_args])
+    node = None
+    try:
+        node = _DemoVehicle(params, scenario, args)
+        while rclpy.ok() and not node.done:
+            rclpy.spin_once(node, timeout_sec=0.1)
+        return 0
+    except (KeyboardInterrupt, ExternalShutdownException):
+        return 0
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def _qos(profile: dict[str, Any]) -> Any:
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    return QoSProfile(
+        depth=int(profile.get("depth", 10)),
+        history=HistoryPolicy.KEEP_LAST,
+        reliability=(ReliabilityPolicy.BEST_EFFORT if profile.get("reliability") == "best_effort"
+                     else ReliabilityPolicy.RELIABLE),
+        durability=(DurabilityPolicy.TRANSIENT_LOCAL if profile.get("durability") == "transient_local"
+                    else DurabilityPolicy.VOLATILE),
+    )
+
+
+def _make_node_class() -> type:
+    from builtin_interfaces.msg import Time
+    from geometry_msgs.msg import Quaternion, WrenchStamped
+    from nav_msgs.msg import Odometry
+    from rclpy.node import Node
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import JointState
+
+    class DemoVehicle(Node):
+        """Publishes the scenario's clock, joints and odometry; reads the wheel wrenches."""
+
+        def __init__(self, params: TerrainParams, scenario: Any, args: argparse.Namespace) -> None:
+            super().__init__(NODE_NAME)
+            cfg = interfaces.load_topic_config()
+            qos = cfg["qos"]
+            inputs = cfg["inputs"]
+            reliable = _qos(qos["reliable"])
+            self.done = False
+            self._dt_s = 1.0 / args.clock_rate_hz
+            self._publish_every = max(1, int(round(args.clock_rate_hz / args.rate_hz)))
+            self._tick = 0
+            self._closed_loop = not args.open_loop
+            self._duration_s = args.duration_s
+            self._runner = ScenarioRunner(scenario, params)
+            self._joints = list(params["vehicle.spin_joint_names"])
+            self._hold_ticks = int(round(0.5 * args.clock_rate_hz))
+            self._start_ticks = int(round(args.start_delay_s * args.clock_rate_hz * args.real_time_factor))
+            self._force_x_n = np.zeros(len(params.wheel_names))
+            self._pub_clock = self.create_publisher(Clock, "/clock", reliable)
+            self._pub_joint = self.create_publisher(JointState, inputs["joint_states"]["topic"], reliable)
+            self._pub_odom = self.create_publisher(Odometry, inputs["odometry"]["topic"], reliable)
+            wrench_topic = cfg["outputs"]["wheel_wrench"]["topic"]
+            self._first_wrench_topic = wrench_topic.format(wheel=params.wheel_names[0])
+            self._wait_ticks = int(round(30.0 * args.clock_rate_hz * args.real_time_factor))
+            for k, wheel in enumerate(params.wheel_names):
+                self.create_subscription(WrenchStamped, wrench_topic.format(wheel=wheel),
+                                         lambda msg, k=k: self._on_wrench(k, msg),
+                                         _qos(qos[cfg["outputs"]["wheel_wrench"]["qos"]]))
+            self._time_msg = Time
+            self._quat = Quaternion
+            self._clock_msg = Clock
+            self._joint_msg = JointState
+            self._odom_msg = Odometry
+            self.create_timer(self._dt_s / args.real_time_factor, self._on_tick)
+            self.get_logger().info(
+                f"scenario {scenario.name}: {scenario.description} "
+                f"({'closed loop' if self._closed_loop else 'open loop'})")
+
+        def _node_seen(self) -> bool:
+            """The terrain node publishes wrenches and subscribes to the joint states."""
+            return (self.count_publishers(self._first_wrench_topic) > 0
+                    and self._pub_joint.get_subscription_count() > 0)
+
+        def _on_wrench(self, index: int, msg: Any) -> None:
+            self._force_x_n[index] = msg.wrench.force.x
+
+        def _stamp(self, time_s: float) -> Any:
+            sec, nsec = interfaces.s_to_stamp(time_s)
+            return self._time_msg(sec=sec, nanosec=nsec)
+
+        def _publish(self, sample: Any) -> None:
+            stamp = self._stamp(sample.time_s)
+            self._tick += 1
+            if self._tick % self._publish_every:
+                self._pub_clock.publish(self._clock_msg(clock=stamp))
+                return
+            js = self._joint_msg()
+            js.header.stamp = stamp
+            js.header.frame_id = "base_link"
+            js.name = self._joints
+            js.position = [float(v) for v in sample.wheel_angle_rad]
+            js.velocity = [float(v) for v in sample.spin_rad_s]
+            self._pub_joint.publish(js)
+            od = self._odom_msg()
+            od.header.stamp = stamp
+            od.header.frame_id = "odom"
+            od.child_frame_id = "base_link"
+            od.pose.pose.position.x = float(sample.x_m)
+            od.pose.pose.position.y = float(sample.y_m)
+            od.pose.pose.orientation = self._quat(x=0.0, y=0.0, z=math.sin(0.5 * sample.yaw_rad),
+                                                  w=math.cos(0.5 * sample.yaw_rad))
+            od.twist.twist.linear.x = float(sample.vx_m_s)
+            od.twist.twist.angular.z = float(sample.yaw_rate_rad_s)
+            self._pub_odom.publish(od)
+            # Inputs go out before the clock, so the node's tick at this time already has them.
+            self._pub_clock.publish(self._clock_msg(clock=stamp))
+
+        def _on_tick(self) -> None:
+            if self.done:
+                return
+            if self._start_ticks > 0:
+                # Stand still at t = start until the terrain node is seen, then a little longer
+                # so that it has matched every topic (messages before that are lost).
+                if self._node_seen() or self._wait_ticks <= 0:
+                    self._start_ticks -= 1
+                else:
+                    self._wait_ticks -= 1
+                self._pub_clock.publish(self._clock_msg(clock=self._stamp(self._runner.start_time_s)))
+                return
+            runner = self._runner
+            if runner.finished:
+                self._hold_ticks -= 1
+            elapsed = runner.sample().time_s - runner.start_time_s
+            if self._hold_ticks < 0 or (self._duration_s is not None and elapsed >= self._duration_s):
+                self.done = True
+                return
+            force = float(self._force_x_n.sum()) if self._closed_loop else None
+            self._publish(runner.advance(self._dt_s, soil_force_x_n=force))
+
+    return DemoVehicle
+
+
+def _DemoVehicle(params: TerrainParams, scenario: Any, args: argparse.Namespace) -> Any:
+    """Build the rclpy node (its class needs rclpy, imported only on the live path)."""
+    return _make_node_class()(params, scenario, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,299 @@
+"""
+Replay a recorded bag into a running terrain node, and record what the node sends back.
+
+An adapter between rosbags and rclpy, with no physics: :func:`replay_bag`
+publishes every message of a bag's input topics as the recorded CDR bytes, at
+its receive time, together with a ``/clock`` in bag time (what ``ros2 bag
+play --clock`` does), so that a node with ``use_sim_time`` steps on the bag's
+clock exactly as :mod:`terrain_soil.bag_eval` does offline.
+:class:`OutputRecorder` subscribes to the node's output topics as raw bytes
+and writes them with :class:`terrain_soil.bag_eval.OutputBagWriter`.
+
+This module imports both rclpy and (through :mod:`terrain_soil.bag_eval`)
+rosbags; the loopback DDS environment (:mod:`terrain_soil.ros_env`) must be
+set before it is imported.
+"""
+
+from __future__ import annotations
+
+import importlib
+import threading
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import rclpy
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+
+from terrain_soil import bag_eval, interfaces
+from terrain_soil.params import TerrainParams
+
+__all__ = ["OutputRecorder", "ReplayError", "message_class", "replay_bag", "wait_for_subscribers"]
+
+_RELIABLE_DEEP = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST,
+                            reliability=ReliabilityPolicy.RELIABLE,
+                            durability=DurabilityPolicy.VOLATILE)
+_LATCHED = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+class ReplayError(RuntimeError):
+    """The replay could not start (no subscriber, unknown message type)."""
+
+
+def message_class(msgtype: str) -> type:
+    """
+    The rclpy message class of a type name such as ``sensor_msgs/msg/JointState``.
+
+    Raises
+    ------
+    ReplayError
+        When the Python package of the type is not installed.
+    """
+    package, _, name = msgtype.rpartition("/")
+    try:
+        return getattr(importlib.import_module(package.replace("/", ".")), name)
+    except (ImportError, AttributeError) as err:
+        raise ReplayError(f"message type {msgtype} is not installed for rclpy") from err
+
+
+def wait_for_subscribers(publishers: Sequence[Any], timeout_s: float) -> None:
+    """
+    Block until every publisher has a subscriber, at most ``timeout_s`` of wall time.
+
+    Raises
+    ------
+    ReplayError
+        Naming the topics nobody subscribed to.
+    """
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if all(p.get_subscription_count() > 0 for p in publishers):
+            return
+        time.sleep(0.05)
+    missing = [p.topic_name for p in publishers if p.get_subscription_count() == 0]
+    raise ReplayError(f"no subscriber on {', '.join(missing)} after {timeout_s:g} s")
+
+
+def replay_bag(node: Node, bag: str | Path, topics: Sequence[str], *, rate_factor: float = 1.0,
+               clock_rate_hz: float = 200.0, wait_s: float = 20.0, preroll_s: float = 1.0) -> int:
+    """
+    Publish a bag's messages on ``topics`` and ``/clock`` at the recorded pace.
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+        Node that owns the publishers (it need not be spun: publishing needs no executor).
+    bag : str or Path
+        rosbag2 folder.
+    topics : sequence of str
+        Input topics to publish (their type comes from the bag).
+    rate_factor : float, default 1.0
+        Bag seconds per wall second [-].
+    clock_rate_hz : float, default 200.0
+        ``/clock`` messages per bag second, besides one at every message [Hz].
+    wait_s : float, default 20.0
+        Wall time to wait for subscribers on every topic [s].
+    preroll_s : float, default 1.0
+        Wall time the clock stands at the first message's time before the replay, so that
+        the receiving node has a clock [s].
+
+    Returns
+    -------
+    int
+        Number of messages published (without ``/clock``).
+    """
+    events = list(bag_eval.iter_messages(bag, topics))
+    if not events:
+        raise ReplayError(f"{bag} has no messages on {', '.join(topics)}")
+    publishers = {}
+    for topic, msgtype, _, _ in events:
+        if topic not in publishers:
+            publishers[topic] = node.create_publisher(message_class(msgtype), topic, _RELIABLE_DEEP)
+    clock_pub = node.create_publisher(Clock, "/clock", _RELIABLE_DEEP)
+    wait_for_subscribers([*publishers.values(), clock_pub], wait_s)
+    start_ns, end_ns = events[0][2], events[-1][2]
+    clock_step_ns = int(round(1e9 / clock_rate_hz))
+
+    def clock(t_ns: int) -> Clock:
+        sec, nsec = divmod(t_ns, 1_000_000_000)
+        msg = Clock()
+        msg.clock.sec, msg.clock.nanosec = int(sec), int(nsec)
+        return msg
+
+    stand_until = time.monotonic() + preroll_s
+    while time.monotonic() < stand_until:
+        clock_pub.publish(clock(start_ns))
+        time.sleep(0.05)
+    wall0 = time.monotonic()
+    next_clock_ns = start_ns
+    sent = 0
+    k = 0
+    while k < len(events) or next_clock_ns <= end_ns:
+        t_msg = events[k][2] if k < len(events) else None
+        t_event = next_clock_ns if t_msg is None else min(t_msg, next_clock_ns)
+        if t_event > end_ns and t_msg is None:
+            break
+        delay = wall0 + (t_event - start_ns) * 1e-9 / rate_factor - time.monotonic()
+        if delay > 0.0:
+            time.sleep(delay)
+        # Messages at a time go out before the clock reaches it, as the node would receive them.
+        while k < len(events) and events[k][2] <= t_event:
+            topic, _, _, raw = events[k]
+            publishers[topic].publish(raw)
+            sent += 1
+            k += 1
+        clock_pub.publish(clock(t_event))
+        if t_event >= next_clock_ns:
+            next_clock_ns += clock_step_ns
+    clock_pub.publish(clock(end_ns))
+    return sent
+
+
+@dataclass
+class OutputRecorder:
+    """
+    Record a terrain node's output topics as raw messages, stamped with the node's (sim) clock.
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+        Node for the subscriptions; give it ``use_sim_time`` to stamp in simulated time.
+    params : TerrainParams
+        Wheel names (the wrench topics).
+    """
+
+    node: Node
+    params: TerrainParams
+    messages: dict[str, list[tuple[int, bytes]]] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        cfg = interfaces.load_topic_config()
+        outputs = cfg["outputs"]
+        self.topics: dict[str, str] = {
+            outputs[key]["topic"]: outputs[key]["type"]
+            for key in ("wheel_snapshot", "vehicle_totals", "layout", "soil_map")
+        }
+        for wheel in self.params.wheel_names:
+            wrench = outputs["wheel_wrench"]
+            self.topics[wrench["topic"].format(wheel=wheel)] = wrench["type"]
+        self._lock = threading.Lock()
+        for topic, msgtype in self.topics.items():
+            self.messages[topic] = []
+            qos = _LATCHED if topic == outputs["layout"]["topic"] else _RELIABLE_DEEP
+            self.node.create_subscription(message_class(msgtype), topic,
+                                          lambda raw, topic=topic: self._on_message(topic, raw),
+                                          qos, raw=True)
+
+    def _on_message(self, topic: str, raw: bytes) -> None:
+        with self._lock:
+            self.messages[topic].append((self.node.get_clock().now().nanoseconds, bytes(raw)))
+
+    def count(self, topic: str) -> int:
+        """Messages received so far on ``topic``."""
+        with self._lock:
+            return len(self.messages[topic])
+
+    def write_bag(self, path: str | Path) -> Path:
+        """Write everything received as an output bag (same writer as terrain-soil-eval)."""
+        writer = bag_eval.OutputBagWriter(path, self.params)
+        try:
+            with self._lock:
+                # Stable by time only: messages of one stamp keep their arrival order.
+                items = sorted(((t, topic, raw) for topic, msgs in self.messages.items()
+                                for t, raw in msgs), key=lambda item: item[0])
+            for t_ns, topic, raw in items:
+                writer.write_raw(topic, t_ns, raw)
+            writer.close()
+        except BaseException:
+            writer.abort()
+            raise
+        return Path(path)
+
+
+def build_parser() -> Any:
+    """The ``python -m terrain_soil.replay`` argument parser."""
+    import argparse
+
+    p = argparse.ArgumentParser(
+        prog="python -m terrain_soil.replay",
+        description="Replay a bag's input topics with /clock into a running terrain_soil node "
+                    "(use_sim_time) and record its outputs into an output bag.")
+    p.add_argument("bag", type=Path, help="rosbag2 folder with the inputs")
+    p.add_argument("--params", type=Path, required=True, help="the node's parameters file")
+    p.add_argument("--record", type=Path, required=True, help="output bag folder to write")
+    p.add_argument("--rate-factor", type=float, default=1.0, help="bag seconds per wall second [-]")
+    p.add_argument("--joint-topic", default=None, help="JointState topic of the bag")
+    p.add_argument("--odom-topic", default=None, help="Odometry topic of the bag")
+    p.add_argument("--pose-topic", default=None, help="PoseStamped topic of the bag")
+    p.add_argument("--wait-s", type=float, default=30.0,
+                   help="wall time to wait for the node to come up [s]")
+    p.add_argument("--settle-s", type=float, default=1.0,
+                   help="wall time to keep recording after the last message [s]")
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Replay and record; 0 on success, 2 when the bag or the node is not usable."""
+    import os
+    import sys
+
+    from rclpy.executors import SingleThreadedExecutor
+
+    args = build_parser().parse_args(argv)
+    if "FASTRTPS_DEFAULT_PROFILES_FILE" not in os.environ or "ROS_DOMAIN_ID" not in os.environ:
+        print("replay: error: set the loopback DDS environment first (terrain_soil.ros_env)",
+              file=sys.stderr)
+        return 2
+    try:
+        params = TerrainParams.from_yaml(args.params)
+        selection = bag_eval.select_topics(bag_eval.bag_topics(args.bag), joint_topic=args.joint_topic,
+                                           odom_topic=args.odom_topic, pose_topic=args.pose_topic)
+    except (bag_eval.BagEvalError, ValueError) as err:
+        print(f"replay: error: {err}", file=sys.stderr)
+        return 2
+    topics = [t for t in (selection.joint_topic, selection.odom_topic, selection.pose_topic) if t]
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node("terrain_soil_replay", context=context, parameter_overrides=[
+        Parameter("use_sim_time", Parameter.Type.BOOL, True)])
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    spinner = threading.Thread(target=executor.spin, daemon=True)
+    try:
+        recorder = OutputRecorder(node, params)
+        spinner.start()
+        snapshot_topic = interfaces.load_topic_config()["outputs"]["wheel_snapshot"]["topic"]
+        deadline = time.monotonic() + args.wait_s
+        while node.count_publishers(snapshot_topic) == 0:
+            if time.monotonic() > deadline:
+                raise ReplayError(f"no node publishes {snapshot_topic} after {args.wait_s:g} s")
+            time.sleep(0.05)
+        sent = replay_bag(node, args.bag, topics, rate_factor=args.rate_factor, wait_s=args.wait_s)
+        time.sleep(args.settle_s)
+        executor.shutdown(timeout_sec=2.0)
+        recorder.write_bag(args.record)
+    except ReplayError as err:
+        print(f"replay: error: {err}", file=sys.stderr)
+        return 2
+    finally:
+        executor.shutdown(timeout_sec=2.0)
+        if spinner.is_alive():
+            spinner.join(timeout=5.0)
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+    print(f"replayed {sent} messages of {args.bag}; recorded "
+          f"{recorder.count(snapshot_topic)} snapshots into {args.record}")
+    return 0
+
+
+if __name__ == "__main__":
+    import sys
+
+    sys.exit(main())

@@ -1,0 +1,82 @@
+# Parameters for the real recording shared/data/bags/gazebo_skid4_joint_states: a small
+# four-wheel skid-steer (abitobot, Gazebo) on the default CL soil. The joint names are the
+# bag's; the geometry (0.2 m wheels, 0.3 m wheelbase, 0.4 m track, 40 kg) is an estimate.
+# Used by test/test_bag_eval.py and docs/bag_eval.md.
+terrain_soil:
+  ros__parameters:
+    # Rate of the model step and of the all-wheel outputs [Hz]
+    update_rate_hz: 100.0
+    # Rate of the per-wheel WrenchStamped outputs, at most update_rate_hz [Hz]
+    wrench_rate_hz: 100.0
+    # Rate of the soil-map PointCloud2 [Hz]
+    map_rate_hz: 1.0
+    # Radius around the vehicle covered by the soil map [m]
+    map_radius_m: 6.0
+    # Inputs older than this give zero forces and a diagnostics warning [s]
+    stale_input_timeout_s: 0.5
+    # Odometry speeds above this are rejected as absurd [m/s]
+    max_plausible_speed_m_s: 40.0
+    vehicle:
+      # Vehicle weight, shared equally by the wheels (Table 1) [kN]
+      weight_kn: 0.4
+      # Top speed of the vehicle, caps the reported turning speed (paper 4.1) [m/s]
+      max_speed_m_s: 1.5
+      # Tire diameter (Table 1) [m]
+      tire_diameter_m: 0.2
+      # Tire section width (Table 1) [m]
+      tire_width_m: 0.06
+      # Tire section height (Table 1) [m]
+      tire_section_height_m: 0.05
+      # Tire deflection on soil, sets the contact length and pressure (not in the paper; calibrated to its Fig. 5-8 results, see docs/paper_reproduction.md: 7 % of the section height, in the plausible 0.03-0.12 m) [m]
+      tire_deflection_m: 0.005
+      # Wheel names, axle 1 at the front, l/r side [-]
+      wheel_names: ["wheel_left_back", "wheel_left_front", "wheel_right_back", "wheel_right_front"]
+      # JointState names of the wheel spin joints, in wheel_names order [-]
+      spin_joint_names: ["wheel_left_back_joint", "wheel_left_front_joint", "wheel_right_back_joint", "wheel_right_front_joint"]
+      # JointState names of steering joints, '' where a wheel does not steer [-]
+      steer_joint_names: ["", "", "", ""]
+      # Wheel positions forward of the base frame (estimated Stryker axle stations) [m]
+      wheel_x_m: [-0.15, 0.15, -0.15, 0.15]
+      # Wheel positions left of the base frame (track 2.3 m) [m]
+      wheel_y_m: [0.2, 0.2, -0.2, -0.2]
+    soil:
+      # Rating cone index, used only by the semi-empirical comparison (Table 2) [kPa]
+      rci_kpa: 552.0
+      # Initial bulk density of the undisturbed soil (Table 2) [g/cm^3]
+      bulk_density_g_cm3: 1.25
+      # Degree of saturation of the soil, S_1 of Eq. 3 (Table 2) [%]
+      saturation_pct: 50.0
+      # Cohesion c (Table 2) [kPa]
+      cohesion_kpa: 27.4
+      # Angle of internal friction phi (Table 2) [deg]
+      friction_angle_deg: 17.0
+      # Shear deformation modulus K (Table 2) [m]
+      shear_modulus_m: 0.1
+      # Rebound constant (Table 2) [g/cm^3]
+      rebound_g_cm3: 0.02
+      # Deformation time constant tau (paper 4.1) [s]
+      time_constant_s: 0.2
+      # Compression index C, density gained per decade of stress (not in the paper; calibrated to its Fig. 5-8 results, see docs/paper_reproduction.md: the upper end of the 0.1-0.4 range of Larson et al. 1980 for fine-grained soils) [g/cm^3]
+      compression_index_g_cm3: 0.4
+      # Largest stress the undisturbed soil has carried, sigma_k of Eq. 3: the virgin curve passes through (this stress, bulk density + rebound) at the reference saturation (not in the paper; calibrated to its Fig. 5-8 results, see docs/paper_reproduction.md) [kPa]
+      preconsolidation_stress_kpa: 75.0
+      # Saturation S_k at which the virgin curve was measured (Eq. 3) [%]
+      reference_saturation_pct: 50.0
+      # S_T of Eq. 3, density change per unit degree of saturation at a given stress (not in the paper; calibrated to its Fig. 8 result, see docs/paper_reproduction.md) [g/cm^3]
+      saturation_slope_g_cm3: 0.25
+      # Froehlich concentration factor of Eq. 1; 3 is Boussinesq, 4-6 softer soils. 3 uses the exact rectangle solution on the grid, other values integrate Eq. 1 over the patch numerically [-]
+      concentration_factor: 3.0
+    grid:
+      # Horizontal size of a soil column [m]
+      resolution_m: 0.02
+      # Columns along each side of a lazily allocated tile [-]
+      tile_cells: 32
+      # Depths of the bottoms of the soil layers, increasing, the last >= 0.5 [m]
+      layer_bottoms_m: [0.025, 0.075, 0.125, 0.2, 0.3, 0.4, 0.5]
+      # Stress is evaluated this many layer depths beyond the contact patch; 0.5 keeps sinkage within 0.7 % and compaction energy within 1 % of 2.0 (measured, see README) [-]
+      reach_depth_ratio: 0.5
+    model:
+      # Below this wheel speed no compaction resistance force is applied (its power is still counted) [m/s]
+      min_speed_m_s: 0.05
+      # Add the Cerruti stresses of the horizontal tire loads (Eq. 2) [-]
+      cerruti: true
