@@ -70,7 +70,7 @@ terrain_soil:
     grid:
       # Horizontal size of a soil column [m]
       resolution_m: 0.05
-      # Columns along each side of a lazily allocated tile [-]
+      # Columns along each side of a lazily allocated tile, a power of two [-]
       tile_cells: 32
       # Depths of the bottoms of the soil layers, increasing, the last >= 0.5 [m]
       layer_bottoms_m: [0.025, 0.075, 0.125, 0.2, 0.3, 0.4, 0.5]

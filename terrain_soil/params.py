@@ -173,7 +173,8 @@ SCHEMA: tuple[ParamSpec, ...] = (
     ParamSpec("grid.resolution_m", "double", 0.05,
               "Horizontal size of a soil column [m]", 0.005, 1.0, structural=True),
     ParamSpec("grid.tile_cells", "integer", 32,
-              "Columns along each side of a lazily allocated tile [-]", 4, 1024, structural=True),
+              "Columns along each side of a lazily allocated tile, a power of two [-]", 4, 1024,
+              structural=True),
     ParamSpec("grid.layer_bottoms_m", "double_array",
               [0.025, 0.075, 0.125, 0.2, 0.3, 0.4, 0.5],
               "Depths of the bottoms of the soil layers, increasing, the last >= 0.5 [m]",
@@ -287,6 +288,9 @@ def _check_consistency(values: Mapping[str, Any]) -> None:
         raise ParamError(
             "vehicle.tire_deflection_m must be smaller than the tire section height and radius"
         )
+    tile = values["grid.tile_cells"]
+    if tile & (tile - 1):
+        raise ParamError(f"grid.tile_cells must be a power of two (16, 32, 64, ...), got {tile}")
     bottoms = values["grid.layer_bottoms_m"]
     if any(b1 <= b0 for b0, b1 in zip(bottoms, bottoms[1:])) or not bottoms:
         raise ParamError(f"grid.layer_bottoms_m must increase strictly, got {bottoms}")

@@ -86,6 +86,9 @@ class SoilGrid:
         self.layer_cell_m = self.resolution_m * 2.0**self.layer_level
         self.initial_density_kg_m3 = float(initial_density_kg_m3)
         self.initial_max_stress_pa = float(initial_max_stress_pa)
+        if self.tile_cells & (self.tile_cells - 1):
+            raise ValueError(f"tile_cells must be a power of two, got {self.tile_cells}")
+        self._tile_shift = self.tile_cells.bit_length() - 1
         self.cells_per_tile = self.tile_cells**2
         self.column_area_m2 = self.resolution_m**2
         self._slots: dict[tuple[int, int], int] = {}
@@ -216,14 +219,14 @@ class SoilGrid:
             self._table_key = key
             self._table = (table.reshape(-1), span)
         table, span = self._table
-        t = self.tile_cells
-        tx = cell_x // t
-        ty = cell_y // t
+        # Tiles are 2**shift columns wide: shifts and masks instead of // and %.
+        shift = self._tile_shift
+        mask = self.tile_cells - 1
         row = (np.arange(len(tile_x0)) * span)[:, None]
-        slot = table.take((row + (tx - tile_x0[:, None])) * span + (ty - tile_y0[:, None]))
-        return (slot * self.n_layers + layer) * self.cells_per_tile + (cell_y - ty * t) * t + (
-            cell_x - tx * t
-        )
+        slot = table.take((row + ((cell_x >> shift) - tile_x0[:, None])) * span
+                          + ((cell_y >> shift) - tile_y0[:, None]))
+        return (((slot * self.n_layers + layer) << (2 * shift))
+                + ((cell_y & mask) << shift) + (cell_x & mask))
 
     def gather_rows(self, index: NDArray) -> NDArray:
         """State rows (density, plastic, max stress, last update) of elements, a copy."""
