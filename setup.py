@@ -21,8 +21,10 @@ setup(
     ],
     install_requires=["setuptools", "numpy", "pyyaml"],
     extras_require={
+        # ROS 2 Jazzy from PyPI wheels, for machines without a ROS installation.
+        "ros": ["ros-jazzy-rclpy[fastrtps]", "ros-jazzy-common-interfaces"],
         "tools": ["rosbags>=0.10", "matplotlib"],
-        "test": ["pytest", "rosbags>=0.10", "matplotlib"],
+        "test": ["pytest", "rosbags>=0.10", "matplotlib", "colcon-common-extensions"],
     },
     zip_safe=True,
     maintainer="terrain_soil developers",

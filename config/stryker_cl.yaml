@@ -17,6 +17,8 @@ terrain_soil:
     stale_input_timeout_s: 0.5
     # Odometry speeds above this are rejected as absurd [m/s]
     max_plausible_speed_m_s: 40.0
+    # Soil state file written by ~/save_soil and read by ~/load_soil; '~' is expanded [path]
+    soil_state_file: "~/.ros/terrain_soil_state.npz"
     vehicle:
       # Vehicle weight, shared equally by the wheels (Table 1) [kN]
       weight_kn: 169.0

@@ -175,7 +175,8 @@ class InputTracker:
         """'ok', 'reset', or a Rejection for a stamp on one stream."""
         if not math.isfinite(stamp_s):
             return self._reject("non_finite", f"{topic}: stamp is not finite")
-        if self._newest_s is not None and stamp_s < self._newest_s - self.reset_jump_s:
+        # Per stream: another stream may lag this one by more than reset_jump_s.
+        if previous is not None and stamp_s < previous - self.reset_jump_s:
             self.counts["clock_reset"] = self.counts.get("clock_reset", 0) + 1
             self.clear()
             self._newest_s = stamp_s
@@ -251,12 +252,15 @@ class InputTracker:
         twist = _Twist(stamp_s, float(t.linear.x), float(t.linear.y), float(t.angular.z))
         quat_norm = q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w
         pose_now = (float(p.x), float(p.y), yaw_from_quaternion(q) if quat_norm > 0.5 else 0.0)
-        # All zero means "no pose" only while moving: a vehicle may stand at the origin.
-        pose_absent = quat_norm < 0.5 or (pose_now == (0.0, 0.0, 0.0) and speed > 0.05)
-        frozen = self._odom_pose_prev == pose_now and speed > 0.05
+        # A pose that does not move while the twist does is not a pose (all zero: absent).
+        # Once found so, it stays replaced while it stays put, even at standstill; a
+        # vehicle standing at the origin with a real pose is left alone.
+        moving = speed > 0.05 or self._integrate
+        pose_absent = quat_norm < 0.5 or (pose_now == (0.0, 0.0, 0.0) and moving)
+        frozen = self._odom_pose_prev == pose_now and moving
         if not self._external_pose:
-            if pose_absent or frozen:
-                self._integrate = True
+            # Re-decided on every message: a pose that starts moving is used again.
+            self._integrate = pose_absent or frozen
             if self._integrate:
                 self._advance_integrated(twist)
             else:

@@ -469,7 +469,6 @@ class TerrainModel:
         if st is not None:
             return st
         grid = self._grid
-        res = grid.resolution_m
         half_l = 0.5 * length_bin * _LENGTH_QUANTUM_M
         half_b = 0.5 * self._width_m
         reach = self._params["grid.reach_depth_ratio"]
@@ -579,7 +578,6 @@ class TerrainModel:
         )
         lbin = np.ceil(length / _LENGTH_QUANTUM_M).astype(np.int64)
         st = self._stencil_set(hbin, lbin)
-        layer = st.layer
         depth = st.depth_m
         valid = st.valid
         ccx, ccy = grid.cell_of(pcx, pcy)

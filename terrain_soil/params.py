@@ -97,6 +97,9 @@ SCHEMA: tuple[ParamSpec, ...] = (
               0.001, 60.0),
     ParamSpec("max_plausible_speed_m_s", "double", 40.0,
               "Odometry speeds above this are rejected as absurd [m/s]", 0.1, 1000.0),
+    ParamSpec("soil_state_file", "string", "~/.ros/terrain_soil_state.npz",
+              "Soil state file written by ~/save_soil and read by ~/load_soil; '~' is "
+              "expanded [path]"),
     # --- vehicle (Table 1) --------------------------------------------------
     ParamSpec("vehicle.weight_kn", "double", 169.0,
               "Vehicle weight, shared equally by the wheels (Table 1) [kN]", 0.01, 10000.0),

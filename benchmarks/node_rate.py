@@ -1,0 +1,301 @@
+"""
+Benchmark of the terrain_soil node loop across processes.
+
+Starts the node (its console script) as a separate process at each update rate
+and, from this process, feeds it the Stryker on a 30 m circle at 3 m/s and
+listens to its all-wheel snapshot. For every run it prints: the achieved rate
+(node side, from its diagnostics, and as received here), the p50 and p99 tick
+period and the p99 period error (node side: the model-time increments of the
+snapshots, which are the node clock's tick intervals), the input-to-output
+latency (from publishing a JointState whose spin rates step to the first
+snapshot received whose slip shows it: transport in, wait for the tick, model
+step, publishing, transport out), the node's CPU use in % of one core (from
+/proc/<pid>/stat) and its mean model step and tick work times.
+
+Three configurations separate the loop's own cost from the model's:
+``no inputs`` (the loop publishes zero forces, no model step), ``grid 0.1 m``
+and ``grid 0.05 m`` (the default grid). Usage::
+
+    .venv/bin/python benchmarks/node_rate.py                      # all, 100/500/1000 Hz
+    .venv/bin/python benchmarks/node_rate.py --rates 500 --duration-s 10 \\
+        --configs "grid 0.1 m" --params model.cerruti:=false
+
+All DDS traffic stays on loopback, in a domain of this process (terrain_soil.ros_env).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from terrain_soil.ros_env import reserve_domain_id, set_loopback_env
+
+# Before rclpy loads: the RMW reads these when the context starts.
+set_loopback_env(reserve_domain_id())
+
+import numpy as np  # noqa: E402
+import rclpy  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from nav_msgs.msg import Odometry  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from std_msgs.msg import Float64MultiArray  # noqa: E402
+
+from terrain_soil import interfaces  # noqa: E402
+from terrain_soil.model import WHEEL_FIELDS  # noqa: E402
+from terrain_soil.params import TerrainParams  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[1]
+NODE_EXECUTABLE = Path(sys.executable).parent / "terrain_soil_node"
+PARAMS_FILE = REPO / "config" / "stryker_cl.yaml"
+CONFIGS = {
+    "no inputs": {"inputs": False, "params": []},
+    "grid 0.1 m": {"inputs": True, "params": ["grid.resolution_m:=0.1"]},
+    "grid 0.05 m": {"inputs": True, "params": []},
+}
+SPEED_M_S = 3.0
+RADIUS_M = 30.0
+# Drive slip alternates between these every TOGGLE_S; the snapshot's slip follows at once.
+SLIPS = (0.05, 0.15)
+TOGGLE_S = 0.25
+INPUT_RATE_HZ = 100.0
+SLIP_COLUMN = WHEEL_FIELDS.index("slip")
+FORCE_Z_COLUMN = WHEEL_FIELDS.index("force_z_n")
+
+
+@dataclass
+class Run:
+    """What one benchmark run measured."""
+
+    config: str
+    rate_hz: float
+    node_rate_hz: float = float("nan")
+    received_rate_hz: float = float("nan")
+    period_p50_ms: float = float("nan")
+    period_p99_ms: float = float("nan")
+    period_error_p99_ms: float = float("nan")
+    latency_p50_ms: float = float("nan")
+    latency_p99_ms: float = float("nan")
+    cpu_pct: float = float("nan")
+    step_ms: float = float("nan")
+    work_ms: float = float("nan")
+    overruns: int = 0
+    notes: list[str] = field(default_factory=list)
+
+
+def _cpu_s(pid: int) -> float:
+    """User plus system CPU time of a process [s]."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+class Bench:
+    """Feeds the node the circle drive and times its snapshots, in this process."""
+
+    def __init__(self, node: rclpy.node.Node, params: TerrainParams, inputs: bool) -> None:
+        topics = interfaces.load_topic_config()
+        self.node = node
+        self.params = params
+        self.inputs = inputs
+        self.joints = node.create_publisher(JointState, topics["inputs"]["joint_states"]["topic"],
+                                            qos_profile_sensor_data)
+        self.odom = node.create_publisher(Odometry, topics["inputs"]["odometry"]["topic"],
+                                          qos_profile_sensor_data)
+        reliable = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+        node.create_subscription(Float64MultiArray, topics["outputs"]["wheel_snapshot"]["topic"],
+                                 self._on_snapshot, reliable)
+        node.create_subscription(DiagnosticArray, topics["outputs"]["diagnostics"]["topic"],
+                                 self._on_diagnostics, reliable)
+        self.recording = False
+        self.snapshots: list[tuple[float, float, float, bool]] = []
+        self.loop_diagnostics: list[dict[str, str]] = []
+        self.toggles: list[tuple[float, int]] = []
+        self._slip_level = 0
+        self._start_s = time.perf_counter()
+        self._next_toggle_s = self._start_s + TOGGLE_S
+        wheel_y_m = np.asarray(params["vehicle.wheel_y_m"])
+        rolling_radius_m = params.tire_radius_m - params["vehicle.tire_deflection_m"]
+        self._rolling_spin = (SPEED_M_S - SPEED_M_S / RADIUS_M * wheel_y_m) / rolling_radius_m
+        if inputs:
+            node.create_timer(1.0 / INPUT_RATE_HZ, self._publish)
+
+    def _publish(self) -> None:
+        now = time.perf_counter()
+        if now >= self._next_toggle_s:
+            self._slip_level = 1 - self._slip_level
+            self._next_toggle_s += TOGGLE_S
+            if self.recording:
+                self.toggles.append((now, self._slip_level))
+        stamp = self.node.get_clock().now()
+        t_s = now - self._start_s
+        turned = SPEED_M_S / RADIUS_M * t_s
+        joint = JointState(name=list(self.params["vehicle.spin_joint_names"]),
+                           velocity=list((1.0 + SLIPS[self._slip_level]) * self._rolling_spin))
+        joint.header.stamp = stamp.to_msg()
+        odom = Odometry()
+        odom.header.stamp = stamp.to_msg()
+        odom.header.frame_id = "odom"
+        odom.pose.pose.position.x = 10.0 + RADIUS_M * np.sin(turned)
+        odom.pose.pose.position.y = 5.0 + RADIUS_M * (1.0 - np.cos(turned))
+        odom.pose.pose.orientation.z = float(np.sin(turned / 2.0))
+        odom.pose.pose.orientation.w = float(np.cos(turned / 2.0))
+        odom.twist.twist.linear.x = SPEED_M_S
+        odom.twist.twist.angular.z = SPEED_M_S / RADIUS_M
+        self.joints.publish(joint)
+        self.odom.publish(odom)
+
+    def _on_snapshot(self, msg: Float64MultiArray) -> None:
+        if not self.recording:
+            return
+        received = time.perf_counter()
+        data = msg.data
+        offset = msg.layout.data_offset
+        stepped = data[offset + FORCE_Z_COLUMN] > 0.0
+        self.snapshots.append((received, float(data[0]), float(data[offset + SLIP_COLUMN]), stepped))
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        if not self.recording:
+            return
+        for status in msg.status:
+            if status.name.endswith(": loop"):
+                self.loop_diagnostics.append({kv.key: kv.value for kv in status.values})
+
+    def latencies_s(self) -> np.ndarray:
+        """Input-to-output latency of every toggle of the slip [s]."""
+        out = []
+        threshold = 0.5 * (SLIPS[0] + SLIPS[1]) / (1.0 + 0.5 * (SLIPS[0] + SLIPS[1]))
+        snaps = [(r, s) for r, _, s, stepped in self.snapshots if stepped]
+        for toggle_s, level in self.toggles:
+            for received_s, slip in snaps:
+                if received_s > toggle_s and (slip > threshold) == (level == 1):
+                    out.append(received_s - toggle_s)
+                    break
+        return np.asarray(out)
+
+
+def run_one(config: str, rate_hz: float, duration_s: float, extra_params: Sequence[str],
+            warmup_s: float) -> Run:
+    """Start the node at ``rate_hz`` in ``config``, measure for ``duration_s``, stop it."""
+    spec = CONFIGS[config]
+    params_args = [f"update_rate_hz:={rate_hz!r}", f"wrench_rate_hz:={min(100.0, rate_hz)!r}",
+                   "stale_input_timeout_s:=0.5", *spec["params"], *extra_params]
+    args = [str(NODE_EXECUTABLE), "--ros-args", "--params-file", str(PARAMS_FILE)]
+    for p in params_args:
+        args += ["-p", p]
+    proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    context = rclpy.context.Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node("node_rate_bench", context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    result = Run(config, rate_hz)
+    try:
+        bench = Bench(node, TerrainParams.from_mapping(), spec["inputs"])
+        deadline = time.monotonic() + 30.0
+        while bench.joints.get_subscription_count() == 0 and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        end = time.monotonic() + warmup_s
+        while time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.01)
+        bench.recording = True
+        cpu0, wall0 = _cpu_s(proc.pid), time.perf_counter()
+        end = time.monotonic() + duration_s
+        while time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.01)
+        cpu1, wall1 = _cpu_s(proc.pid), time.perf_counter()
+        bench.recording = False
+        result.cpu_pct = 100.0 * (cpu1 - cpu0) / (wall1 - wall0)
+        result.received_rate_hz = len(bench.snapshots) / (wall1 - wall0)
+        stepped = [(r, t) for r, t, _, s in bench.snapshots if s]
+        if len(stepped) > 10:
+            periods = np.diff([t for _, t in stepped])
+            periods = periods[periods > 0.0]
+            result.period_p50_ms = 1e3 * float(np.percentile(periods, 50))
+            result.period_p99_ms = 1e3 * float(np.percentile(periods, 99))
+            result.period_error_p99_ms = 1e3 * float(np.percentile(np.abs(periods - 1.0 / rate_hz), 99))
+        else:
+            received = np.diff([r for r, _, _, _ in bench.snapshots])
+            if len(received) > 10:
+                result.period_p50_ms = 1e3 * float(np.percentile(received, 50))
+                result.period_p99_ms = 1e3 * float(np.percentile(received, 99))
+                result.period_error_p99_ms = 1e3 * float(
+                    np.percentile(np.abs(received - 1.0 / rate_hz), 99))
+                result.notes.append("period as received here (no model steps)")
+        latencies = bench.latencies_s()
+        if len(latencies):
+            result.latency_p50_ms = 1e3 * float(np.percentile(latencies, 50))
+            result.latency_p99_ms = 1e3 * float(np.percentile(latencies, 99))
+        diags = bench.loop_diagnostics[1:] or bench.loop_diagnostics
+        if diags:
+            result.node_rate_hz = float(np.mean([float(d["achieved_rate_hz"]) for d in diags]))
+            steps = [float(d["step_time_mean_ms"]) for d in diags if float(d["step_time_mean_ms"]) > 0]
+            result.step_ms = float(np.mean(steps)) if steps else 0.0
+            result.work_ms = float(np.mean([float(d["tick_work_mean_ms"]) for d in diags]))
+            result.overruns = sum(int(d["overruns"]) for d in diags)
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout=10.0)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+    return result
+
+
+def table(runs: Sequence[Run]) -> str:
+    """The runs as a markdown table."""
+    head = ("| config | target Hz | node Hz | received Hz | p50 period ms | p99 period ms | "
+            "p99 period error ms | latency p50 ms | latency p99 ms | CPU % core | step ms | "
+            "tick work ms | overruns |")
+    lines = [head, "|" + "---|" * (head.count("|") - 1)]
+
+    def f(v: float, digits: int = 2) -> str:
+        return "-" if v != v else f"{v:.{digits}f}"
+
+    for r in runs:
+        lines.append(
+            f"| {r.config} | {r.rate_hz:g} | {f(r.node_rate_hz, 1)} | {f(r.received_rate_hz, 1)} | "
+            f"{f(r.period_p50_ms)} | {f(r.period_p99_ms)} | {f(r.period_error_p99_ms)} | "
+            f"{f(r.latency_p50_ms)} | {f(r.latency_p99_ms)} | {f(r.cpu_pct, 0)} | {f(r.step_ms)} | "
+            f"{f(r.work_ms)} | {r.overruns} |"
+        )
+    return "\n".join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run every configuration at every rate and print the table."""
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--rates", type=float, nargs="+", default=[100.0, 500.0, 1000.0])
+    parser.add_argument("--configs", nargs="+", default=list(CONFIGS), choices=list(CONFIGS))
+    parser.add_argument("--duration-s", type=float, default=5.0)
+    parser.add_argument("--warmup-s", type=float, default=2.0)
+    parser.add_argument("--params", nargs="*", default=[],
+                        help="extra node parameters NAME:=VALUE for every run")
+    args = parser.parse_args(argv)
+    runs = []
+    for config in args.configs:
+        for rate in args.rates:
+            run = run_one(config, rate, args.duration_s, args.params, args.warmup_s)
+            print(f"{config} @ {rate:g} Hz: node {run.node_rate_hz:.1f} Hz, CPU {run.cpu_pct:.0f} %",
+                  file=sys.stderr, flush=True)
+            runs.append(run)
+    print(table(runs))
+    notes = {n for r in runs for n in r.notes}
+    for note in sorted(notes):
+        print(f"\nnote: {note}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

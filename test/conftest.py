@@ -1,0 +1,60 @@
+"""
+Shared test set-up: ROS 2 confined to loopback, in a domain of this test process.
+
+The variables are set here, at import, because the RMW reads them when the
+first rclpy context starts and conftest is imported before any test module.
+Every process a test starts inherits them, so it talks to the test process
+and to nothing else. Nothing here is autouse and nothing imports rclpy at
+module level, so tests that do not use ROS pay nothing.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterator
+from typing import Any
+
+import pytest
+
+from terrain_soil.ros_env import reserve_domain_id, set_loopback_env
+
+#: ROS domain of this test process (distinct per process, see ros_env.reserve_domain_id).
+ROS_DOMAIN_ID = reserve_domain_id()
+set_loopback_env(ROS_DOMAIN_ID)
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    """Register the markers of the ROS tests."""
+    config.addinivalue_line(
+        "markers", "colcon: builds the package with colcon and runs the installed node "
+        "(deselect with -m 'not colcon')")
+
+
+@pytest.fixture(scope="session")
+def ros_domain_id() -> int:
+    """The ROS domain id of this test process [-]."""
+    return ROS_DOMAIN_ID
+
+
+@pytest.fixture
+def ros_env() -> dict[str, str]:
+    """The environment for a ROS subprocess of a test: loopback, this process's domain."""
+    return dict(os.environ)
+
+
+@pytest.fixture
+def ros_context() -> Iterator[Any]:
+    """
+    A fresh rclpy context for one test, shut down afterwards.
+
+    Tests that need command-line ROS arguments create their own context instead.
+    """
+    import rclpy
+    from rclpy.context import Context
+
+    context = Context()
+    rclpy.init(context=context)
+    try:
+        yield context
+    finally:
+        rclpy.try_shutdown(context=context)
