@@ -273,7 +273,7 @@ class _Stencil:
                         self.size, self.half_extent_cells)
 
 
-_PAD_QUANTUM = 256
+_PAD_QUANTUM = 64
 
 
 @dataclass(frozen=True)
