@@ -117,6 +117,7 @@ class SoilGrid:
         # fancy indexing of a 2-D array.
         self._row_records = self.state.reshape(-1, 4).view(np.dtype((np.void, 32))).reshape(-1)
         self._table_key: tuple[bytes, ...] | None = None
+        self._blocks: dict[tuple[int, int, int, int], NDArray] = {}
         # Element indices handed out before this call may now be stale.
         self.generation = getattr(self, "generation", 0) + 1
 
@@ -204,18 +205,23 @@ class SoilGrid:
 
         Row r of ``cell_x``/``cell_y`` must lie within tiles ``tile_x0[r]..tile_x1[r]``
         by ``tile_y0[r]..tile_y1[r]``; those tiles are allocated if new. The tile
-        table of the last call is kept, since wheels stay on the same tiles for
-        many steps.
+        table of the last call is kept, and the slots of each block of tiles, since
+        wheels stay on the same tiles for many steps.
         """
         key = (tile_x0.tobytes(), tile_y0.tobytes(), tile_x1.tobytes(), tile_y1.tobytes())
         if key != self._table_key:
             rows = len(tile_x0)
             span = int(max((tile_x1 - tile_x0).max(), (tile_y1 - tile_y0).max())) + 1
             table = np.zeros((rows, span, span), dtype=np.int64)
-            for r in range(rows):
-                for i in range(int(tile_x1[r] - tile_x0[r]) + 1):
-                    for j in range(int(tile_y1[r] - tile_y0[r]) + 1):
-                        table[r, i, j] = self.tile_slot(int(tile_x0[r]) + i, int(tile_y0[r]) + j)
+            for r, block in enumerate(zip(tile_x0.tolist(), tile_y0.tolist(),
+                                          tile_x1.tolist(), tile_y1.tolist())):
+                slots = self._blocks.get(block)
+                if slots is None:
+                    x0, y0, x1, y1 = block
+                    slots = np.array([[self.tile_slot(x, y) for y in range(y0, y1 + 1)]
+                                      for x in range(x0, x1 + 1)], dtype=np.int64)
+                    self._blocks[block] = slots
+                table[r, :slots.shape[0], :slots.shape[1]] = slots
             self._table_key = key
             self._table = (table.reshape(-1), span)
         table, span = self._table
