@@ -1021,8 +1021,9 @@ def evaluate_bag(bag: str | Path, params: TerrainParams, out_dir: str | Path, *,
             log.add((now_ns - start_ns) * 1e-9, result, pose, stale)
             writer.write_step(now_ns, result, wrenches=(k - 1) % wrench_every == 0)
             if pose is not None and (k - 1) % map_every == 0:
-                writer.write_map(now_ns, model.grid.columns(), (pose[0], pose[1]),
-                                 params["map_radius_m"])
+                centre, radius = (pose[0], pose[1]), params["map_radius_m"]
+                writer.write_map(now_ns, model.grid.columns(centre_xy_m=centre, radius_m=radius),
+                                 centre, radius)
             bar.update(k)
         writer.close()
     except BaseException:

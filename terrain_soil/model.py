@@ -232,8 +232,14 @@ class StepResult:
     extras: dict[str, Any] = field(default_factory=dict, repr=False)
 
     def wheel_table(self) -> NDArray:
-        """Per-wheel outputs as an (n_wheels, len(WHEEL_FIELDS)) float64 array."""
-        return np.column_stack([getattr(self, f) for f in WHEEL_FIELDS]).astype(np.float64)
+        """Per-wheel outputs as an (n_wheels, len(WHEEL_FIELDS)) float64 array (read-only)."""
+        # Built once: the node, the evaluator and the finiteness check all read it.
+        table = self.extras.get("_wheel_table")
+        if table is None:
+            table = np.stack([getattr(self, f) for f in WHEEL_FIELDS], axis=1).astype(np.float64)
+            table.flags.writeable = False
+            self.extras["_wheel_table"] = table
+        return table
 
     def vehicle_row(self) -> NDArray:
         """Vehicle outputs as a float64 array in :data:`VEHICLE_FIELDS` order."""

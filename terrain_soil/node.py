@@ -646,9 +646,10 @@ class TerrainSoilNode(Node):
         if tick % self._map_every == 0:
             pose = self._tracker.vehicle_pose()
             if pose is not None:
+                centre, radius = (pose[0], pose[1]), self._values["map_radius_m"]
+                columns = self._model.grid.columns(centre_xy_m=centre, radius_m=radius)
                 self._map_pub.publish(interfaces.soil_map_msg(
-                    MESSAGE_TYPES, self._model.grid.columns(), now_s, self._world_frame,
-                    (pose[0], pose[1]), self._values["map_radius_m"]))
+                    MESSAGE_TYPES, columns, now_s, self._world_frame, centre, radius))
 
     def _on_diagnostics(self) -> None:
         now_s = self._now_s()

@@ -264,9 +264,16 @@ class SoilGrid:
         """Thickness lost by elements of the given layers at the given densities [m]."""
         return self.layer_thickness_m[layer] * (1.0 - self.initial_density_kg_m3 / density)
 
-    def columns(self) -> dict[str, NDArray]:
+    def columns(self, *, centre_xy_m: tuple[float, float] | None = None,
+                radius_m: float | None = None) -> dict[str, NDArray]:
         """
-        Every allocated column: centre position, rut depth and layer densities.
+        The allocated columns: centre position, rut depth and layer densities.
+
+        Parameters
+        ----------
+        centre_xy_m, radius_m : optional
+            Only the tiles that reach within ``radius_m`` of ``centre_xy_m`` (a soil
+            map near the vehicle need not visit the whole drive) [m].
 
         Returns
         -------
@@ -274,13 +281,21 @@ class SoilGrid:
             ``x_m``, ``y_m`` (float64, column centres), ``rut_depth_m`` (>= 0 where
             the soil was compressed), ``density_kg_m3`` (columns x layers).
         """
-        n = self.n_tiles
         t = self.tile_cells
+        keys = np.asarray(self._tile_keys, dtype=np.int64).reshape(-1, 2)
+        slots = np.arange(len(keys))
+        if centre_xy_m is not None and radius_m is not None and len(keys):
+            size = t * self.resolution_m
+            # Distance from the centre to the nearest point of each tile.
+            gap_x = np.maximum(np.abs((keys[:, 0] + 0.5) * size - centre_xy_m[0]) - size / 2, 0.0)
+            gap_y = np.maximum(np.abs((keys[:, 1] + 0.5) * size - centre_xy_m[1]) - size / 2, 0.0)
+            slots = np.flatnonzero(gap_x * gap_x + gap_y * gap_y <= radius_m * radius_m)
+            keys = keys[slots]
+        n = len(slots)
         if n == 0:
             empty = np.zeros(0)
             return {"x_m": empty, "y_m": empty, "rut_depth_m": empty,
                     "density_kg_m3": np.zeros((0, self.n_layers))}
-        keys = np.asarray(self._tile_keys, dtype=np.int64)
         local = np.arange(self.cells_per_tile)
         cx = (keys[:, 0:1] * t + local[None, :] % t).ravel()
         cy = (keys[:, 1:2] * t + local[None, :] // t).ravel()
@@ -289,7 +304,7 @@ class SoilGrid:
         for k, level in enumerate(self.layer_level):
             mask = ~((1 << int(level)) - 1)
             anchor = (ly & mask) * t + (lx & mask)
-            dens[:, :, k] = self.density[:n, k, :][:, anchor]
+            dens[:, :, k] = self.density[slots, k, :][:, anchor]
         dens = dens.reshape(-1, self.n_layers)
         rut = (self.layer_thickness_m[None, :] * (1.0 - self.initial_density_kg_m3 / dens)).sum(1)
         return {
