@@ -262,6 +262,7 @@ class _Stencil:
     offset_x_m: NDArray
     offset_y_m: NDArray
     valid: NDArray
+    near: NDArray
     size: int
     half_extent_cells: int
 
@@ -276,7 +277,7 @@ class _Stencil:
 
         return _Stencil(pad(self.dx), pad(self.dy), pad(self.layer), pad(self.depth_m),
                         pad(self.offset_x_m), pad(self.offset_y_m), pad(self.valid, 0.0),
-                        self.size, self.half_extent_cells)
+                        pad(self.near, False), self.size, self.half_extent_cells)
 
 
 _PAD_QUANTUM = 64
@@ -301,6 +302,7 @@ class _StencilSet:
     half_extent_cells: NDArray
     thickness_m: NDArray
     volume_factor: NDArray
+    near_patch: NDArray
     n_levels: int
 
     @classmethod
@@ -327,6 +329,7 @@ class _StencilSet:
             half_extent_cells=np.array([st.half_extent_cells for st in sts]),
             thickness_m=grid.layer_thickness_m[layer],
             volume_factor=grid.layer_thickness_m[layer] * cell * cell * grid.initial_density_kg_m3,
+            near_patch=np.flatnonzero(np.stack([st.near for st in sts])),
             n_levels=n_levels,
         )
 
@@ -481,7 +484,7 @@ class TerrainModel:
         angle = (heading_bin + 0.5) * _HEADING_BIN_RAD
         c, s = math.cos(angle), math.sin(angle)
         half_diag = math.hypot(half_l, half_b)
-        dx, dy, layer = [], [], []
+        dx, dy, layer, near = [], [], [], []
         half_extent = 0
         for k, (depth, cell, level) in enumerate(
                 zip(grid.layer_depth_m, grid.layer_cell_m, grid.layer_level)):
@@ -500,6 +503,9 @@ class TerrainModel:
             dx.append(gx[keep])
             dy.append(gy[keep])
             layer.append(np.full(int(keep.sum()), k))
+            # Cells that can overlap the patch wherever in its cell the patch centre lies.
+            reach_cell = cell * 1.5 + half_diag * math.sin(0.5 * _HEADING_BIN_RAD)
+            near.append(dist[keep] <= reach_cell)
             half_extent = max(half_extent, (m + 1) << int(level))
         lay = np.concatenate(layer).astype(np.int64)
         sdx = np.concatenate(dx).astype(np.int64)
@@ -513,6 +519,7 @@ class TerrainModel:
             offset_x_m=(sdx * cell_of_element).astype(np.float32),
             offset_y_m=(sdy * cell_of_element).astype(np.float32),
             valid=np.ones(len(lay), dtype=np.float32),
+            near=np.concatenate(near),
             size=len(lay),
             half_extent_cells=half_extent,
         ).padded(-(-len(lay) // _PAD_QUANTUM) * _PAD_QUANTUM)
@@ -646,11 +653,15 @@ class TerrainModel:
         # Sinkage: the compression of the soil under each patch, layer by layer the mean of
         # the cells weighted by the share of each cell inside the patch (a box filter), so
         # that it does not jump as cells enter and leave a patch at an oblique heading.
-        inv_cell = st.inv_cell_m
-        cover = (np.clip(0.5 + (0.5 * col(length) - np.abs(xi)) * inv_cell, 0.0, 1.0)
-                 * np.clip(0.5 + (0.5 * f32(width) - np.abs(eta)) * inv_cell, 0.0, 1.0) * valid)
-        where = np.flatnonzero(cover)
-        weight = cover.reshape(-1).take(where).astype(np.float64)
+        near = st.near_patch
+        inv_cell = st.inv_cell_m.reshape(-1).take(near)
+        half_length = np.repeat(0.5 * length.astype(f32), xi.shape[1]).take(near)
+        cover = (np.clip(0.5 + (half_length - np.abs(xi.reshape(-1).take(near))) * inv_cell, 0.0, 1.0)
+                 * np.clip(0.5 + (f32(0.5 * width) - np.abs(eta.reshape(-1).take(near))) * inv_cell,
+                           0.0, 1.0))
+        inside = np.flatnonzero(cover)
+        where = near.take(inside)
+        weight = cover.take(inside).astype(np.float64)
         compression = st.thickness_m.reshape(-1).take(where) * (
             1.0 - grid.initial_density_kg_m3 / rho_new.take(topo.inverse.take(where)))
         bins = st.owner_layer.reshape(-1).take(where)
