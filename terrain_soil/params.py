@@ -186,10 +186,12 @@ SCHEMA: tuple[ParamSpec, ...] = (
               "Stress is evaluated this many layer depths beyond the contact patch; 0.5 keeps "
               "sinkage within 0.7 % and compaction energy within 1 % of 2.0 (measured, see "
               "README) [-]", 0.1, 10.0, structural=True),
-    ParamSpec("grid.coarsen_depth_ratio", "double", 0.5,
+    ParamSpec("grid.coarsen_depth_ratio", "double", 0.75,
               "Deep layers use cells 2^k columns wide, the largest within this times the "
               "layer depth (stress at depth z varies over lengths of order z); 0 keeps every "
-              "layer at grid.resolution_m [-]", 0.0, 10.0, structural=True),
+              "layer at grid.resolution_m. 0.75 changes sinkage by 0.5 % and compaction "
+              "energy by 0.1 % against 0, with 40 % of the elements (measured) [-]",
+              0.0, 10.0, structural=True),
     # --- model --------------------------------------------------------------
     ParamSpec("model.min_speed_m_s", "double", 0.05,
               "Below this wheel speed no compaction resistance force is applied (its power "

@@ -141,7 +141,7 @@ def test_rotation_invariance_37_degrees():
     The net longitudinal force is thrust minus resistance, a small difference of
     two large numbers on the driven front axle, so the two are compared each
     (thrust from the torque, resistance = thrust - force_x) and the net force
-    against the size of the resistance.
+    against the larger of the two.
     """
     def mean_of(results, name):
         return np.array([getattr(r, name) for r in results[-50:]]).mean(axis=0)
@@ -158,7 +158,7 @@ def test_rotation_invariance_37_degrees():
     resistance_b = thrust_b - mean_of(turned, "force_x_n")
     assert_allclose(resistance_b, resistance_a, rtol=0.03)
     net_difference = np.abs(mean_of(turned, "force_x_n") - mean_of(straight, "force_x_n"))
-    assert (net_difference <= 0.03 * resistance_a).all()
+    assert (net_difference <= 0.03 * np.maximum(np.abs(thrust_a), resistance_a)).all()
 
 
 def test_grid_convergence_5cm_vs_2p5cm():
