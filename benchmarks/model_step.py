@@ -27,13 +27,19 @@ RADIUS_M = 30.0
 DT_S = 0.001  # overridden by --dt-s
 
 
-def drive(model: TerrainModel, steps: int) -> tuple[np.ndarray, object]:
-    """Step the model ``steps`` times along the circle; return step times [s] and the last result."""
+def drive(model: TerrainModel, steps: int) -> tuple[np.ndarray, np.ndarray, object]:
+    """
+    Step the model ``steps`` times along the circle.
+
+    Returns wall-clock and CPU times of each step [s] and the last result; on a
+    shared virtual machine the CPU time leaves out what other guests took.
+    """
     p = model.params
     rolling_radius = p.tire_radius_m - p["vehicle.tire_deflection_m"]
     spin = np.full(len(p.wheel_names), SPEED_M_S * 1.05 / rolling_radius)
     yaw_rate = SPEED_M_S / RADIUS_M
     times = np.empty(steps)
+    cpu = np.empty(steps)
     result = None
     for i in range(steps):
         yaw = yaw_rate * model.time_s
@@ -42,9 +48,11 @@ def drive(model: TerrainModel, steps: int) -> tuple[np.ndarray, object]:
             yaw_rad=yaw, vx_m_s=SPEED_M_S, vy_m_s=0.0, yaw_rate_rad_s=yaw_rate, spin_rad_s=spin,
         )
         start = time.perf_counter()
+        cpu_start = time.thread_time()
         result = model.step(DT_S, wheels)
+        cpu[i] = time.thread_time() - cpu_start
         times[i] = time.perf_counter() - start
-    return times, result
+    return times, cpu, result
 
 
 def direct_summation(pairs, width_m: float, spacing_m: float) -> tuple[np.ndarray, float]:
@@ -102,14 +110,14 @@ def main(argv: list[str] | None = None) -> int:
     DT_S = args.dt_s
     print(f"TerrainModel.step, Stryker 8 wheels, {SPEED_M_S} m/s on R = {RADIUS_M} m, dt = "
           f"{DT_S * 1e3:g} ms, one core (pid {os.getpid()}), numpy {np.__version__}")
-    header = ("| grid | median step | p99 step | elements | stress kernel | direct summation "
-              "| speed ratio | max rel. diff (sigma >= 1 % p) | max diff / p |")
+    header = ("| grid | median step | p99 step | median CPU | elements | stress kernel "
+              "| direct summation | speed ratio | max rel. diff (sigma >= 1 % p) | max diff / p |")
     print(header)
-    print("|" + "---|" * 9)
+    print("|" + "---|" * 10)
     for res in args.grids_m:
         model = TerrainModel({"grid.resolution_m": res})
         drive(model, args.warmup_steps)
-        times, result = drive(model, args.steps)
+        times, cpu, result = drive(model, args.steps)
         pairs = result.extras["stress_pairs"]
         width = model.params["vehicle.tire_width_m"]
         fast, t_fast = closed_form(pairs, width)
@@ -118,7 +126,8 @@ def main(argv: list[str] | None = None) -> int:
         significant = fast >= 0.01 * pressure
         rel = np.abs(slow - fast)[significant] / fast[significant]
         print(f"| {res * 100:g} cm | {np.median(times) * 1e3:.3f} ms | "
-              f"{np.percentile(times, 99) * 1e3:.3f} ms | {result.extras['n_elements']} | "
+              f"{np.percentile(times, 99) * 1e3:.3f} ms | {np.median(cpu) * 1e3:.3f} ms | "
+              f"{result.extras['n_elements']} | "
               f"{t_fast * 1e3:.3f} ms | {t_slow * 1e3:.0f} ms | {t_slow / t_fast:.0f}x kernel, "
               f"{t_slow / np.median(times):.0f}x step | {rel.max() * 100:.2f} % | "
               f"{(np.abs(slow - fast) / pressure).max() * 100:.2f} % |", flush=True)
