@@ -11,11 +11,13 @@ module level, so tests that do not use ROS pay nothing.
 from __future__ import annotations
 
 import os
+from pathlib import Path
 from collections.abc import Iterator
 from typing import Any
 
 import pytest
 
+from terrain_soil.params import TerrainParams, default_values, params_yaml
 from terrain_soil.ros_env import reserve_domain_id, set_loopback_env
 
 #: ROS domain of this test process (distinct per process, see ros_env.reserve_domain_id).
@@ -58,3 +60,19 @@ def ros_context() -> Iterator[Any]:
         yield context
     finally:
         rclpy.try_shutdown(context=context)
+
+
+@pytest.fixture(scope="module")
+def coarse_params_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A parameters file of the Stryker on a 0.1 m grid (coarse, for fast tool tests)."""
+    values = default_values()
+    values["grid.resolution_m"] = 0.1
+    path = tmp_path_factory.mktemp("params") / "coarse.yaml"
+    path.write_text(params_yaml(values))
+    return path
+
+
+@pytest.fixture(scope="module")
+def coarse_params(coarse_params_file: Path) -> TerrainParams:
+    """The parameters of :func:`coarse_params_file`."""
+    return TerrainParams.from_yaml(coarse_params_file)

@@ -21,7 +21,7 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from terrain_soil import bag_eval
 from terrain_soil.bag_eval import CSV_COLUMNS, main, write_input_bag
 from terrain_soil.model import WHEEL_FIELDS
-from terrain_soil.params import TerrainParams, default_values, params_yaml
+from terrain_soil.params import TerrainParams
 from terrain_soil.scenarios import get_scenario, run_scenario
 
 REAL_BAG = Path(__file__).resolve().parents[2] / "shared" / "data" / "bags" / "gazebo_skid4_joint_states"
@@ -33,18 +33,13 @@ DURATION_S = 2.5
 
 
 @pytest.fixture(scope="module")
-def params_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """The Stryker on a 0.1 m grid (coarse, for speed)."""
-    values = default_values()
-    values["grid.resolution_m"] = 0.1
-    path = tmp_path_factory.mktemp("params") / "coarse.yaml"
-    path.write_text(params_yaml(values))
-    return path
+def params_file(coarse_params_file: Path) -> Path:
+    return coarse_params_file
 
 
 @pytest.fixture(scope="module")
-def params(params_file: Path) -> TerrainParams:
-    return TerrainParams.from_yaml(params_file)
+def params(coarse_params: TerrainParams) -> TerrainParams:
+    return coarse_params
 
 
 def _samples(params: TerrainParams) -> list:

@@ -13,7 +13,7 @@ import pytest
 from numpy.testing import assert_allclose
 
 from terrain_soil import bag_eval
-from terrain_soil.params import TerrainParams, default_values, params_yaml
+from terrain_soil.params import TerrainParams
 from terrain_soil.scenarios import (
     DEFAULT_SCENARIO,
     Leg,
@@ -29,17 +29,13 @@ BIN = Path(sys.executable).parent
 
 
 @pytest.fixture(scope="module")
-def params_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    values = default_values()
-    values["grid.resolution_m"] = 0.1
-    path = tmp_path_factory.mktemp("params") / "coarse.yaml"
-    path.write_text(params_yaml(values))
-    return path
+def params_file(coarse_params_file: Path) -> Path:
+    return coarse_params_file
 
 
 @pytest.fixture(scope="module")
-def params(params_file: Path) -> TerrainParams:
-    return TerrainParams.from_yaml(params_file)
+def params(coarse_params: TerrainParams) -> TerrainParams:
+    return coarse_params
 
 
 def _track(name: str, params: TerrainParams, **kwargs) -> dict[str, np.ndarray]:

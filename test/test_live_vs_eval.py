@@ -19,7 +19,7 @@ from pathlib import Path
 from numpy.testing import assert_allclose
 
 from terrain_soil import bag_eval, ros_env
-from terrain_soil.params import TerrainParams, default_values, params_yaml
+from terrain_soil.params import TerrainParams
 from terrain_soil.scenarios import get_scenario, run_scenario
 
 BIN = Path(sys.executable).parent
@@ -35,12 +35,9 @@ def _summary_of_output_bag(path: Path, params: TerrainParams) -> dict:
     return bag_eval.summarize(log, duration_s=0.0, rate_hz=params["update_rate_hz"])
 
 
-def test_node_replay_matches_evaluator(tmp_path: Path) -> None:
-    values = default_values()
-    values["grid.resolution_m"] = 0.1
-    params_file = tmp_path / "coarse.yaml"
-    params_file.write_text(params_yaml(values))
-    params = TerrainParams.from_yaml(params_file)
+def test_node_replay_matches_evaluator(tmp_path: Path, coarse_params_file: Path,
+                                      coarse_params: TerrainParams) -> None:
+    params_file, params = coarse_params_file, coarse_params
     bag = bag_eval.write_input_bag(
         tmp_path / "in", run_scenario(get_scenario("short_turn"), params, rate_hz=50.0,
                                       duration_s=4.0, start_pose=(3.0, -2.0, 0.5)), params)
