@@ -133,7 +133,7 @@ class InputTracker:
     max_speed_m_s : float
         Odometry speeds above this are rejected [m/s].
     reset_jump_s : float, default 1.0
-        A stamp this far behind the newest one means the clock was reset [s].
+        A stamp this far behind the previous one of its stream means the clock was reset [s].
     """
 
     params: TerrainParams
@@ -163,7 +163,6 @@ class InputTracker:
         self._odom_pose_prev: tuple[float, float, float] | None = None
         self._integrate = False
         self._external_pose = False
-        self._newest_s: float | None = None
 
     # --- bookkeeping ---------------------------------------------------------------
     def _reject(self, kind: str, detail: str) -> Rejection:
@@ -179,7 +178,6 @@ class InputTracker:
         if previous is not None and stamp_s < previous - self.reset_jump_s:
             self.counts["clock_reset"] = self.counts.get("clock_reset", 0) + 1
             self.clear()
-            self._newest_s = stamp_s
             return "reset"
         if previous is not None:
             if stamp_s == previous:
@@ -188,7 +186,6 @@ class InputTracker:
                 return self._reject(
                     "out_of_order", f"{topic}: stamp {stamp_s:.6f} s older than {previous:.6f} s"
                 )
-        self._newest_s = stamp_s if self._newest_s is None else max(self._newest_s, stamp_s)
         return "ok"
 
     # --- messages ------------------------------------------------------------------

@@ -147,6 +147,17 @@ def call_service(executor: Executor, client: Any, request: Any, timeout_s: float
     return future.result()
 
 
+def trigger(executor: Executor, tester: Node, service: str) -> Any:
+    """Call one of the node's std_srvs/Trigger services from the ``tester`` node."""
+    from std_srvs.srv import Trigger
+
+    client = tester.create_client(Trigger, f"/terrain_soil/{service}")
+    try:
+        return call_service(executor, client, Trigger.Request())
+    finally:
+        tester.destroy_client(client)
+
+
 @dataclass
 class RosProcess:
     """A ROS process of a test; its output goes to temporary files (an unread pipe could block it)."""

@@ -28,7 +28,7 @@ from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
 
 from ros_test_utils import (PARAMS_FILE, OutputCollector, Outputs, Vehicle, fresh_context,
-                            call_service, spin_for, spin_until)
+                            spin_for, spin_until, trigger)
 from scripted_stryker import joint_state_msg, odometry_msg
 from terrain_soil import interfaces
 from terrain_soil.model import WHEEL_FIELDS, ModelError, TerrainModel
@@ -58,11 +58,7 @@ class Harness:
 
     def trigger(self, service: str) -> Trigger.Response:
         """Call one of the node's Trigger services."""
-        client = self.tester.create_client(Trigger, f"/terrain_soil/{service}")
-        try:
-            return call_service(self.executor, client, Trigger.Request())
-        finally:
-            self.tester.destroy_client(client)
+        return trigger(self.executor, self.tester, service)
 
     def wait_ticks(self, n: int, timeout_s: float = 10.0) -> None:
         """Spin until the node has ticked ``n`` more times."""
@@ -377,7 +373,9 @@ def test_bad_input_is_rejected_diagnosed_and_harmless(kind: str) -> None:
         h.wait_ticks(2)
         if kind == "clock_reset":
             # The soil was reset and the odometry forgotten: zero energy until inputs resume.
-            assert h.out.total("total_energy_j")[-1] == 0.0
+            # Snapshots of the ticks before the reset may still be on their way here.
+            spin_until(h.executor, lambda: h.out.total("total_energy_j")[-1] == 0.0, 5.0,
+                       "a snapshot after the reset")
         h.vehicle.drive_for(h.executor, 0.3)
         h.wait_diagnostics()
         assert _finite(h.out)

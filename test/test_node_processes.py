@@ -31,7 +31,7 @@ from std_srvs.srv import Trigger
 
 from ros_test_utils import (NODE_EXECUTABLE, PARAMS_FILE, SCRIPTED_STRYKER, OutputCollector, Outputs,
                             RosProcess, Vehicle, call_service, fresh_context, spin_for, spin_until,
-                            start_process)
+                            start_process, trigger)
 from scripted_stryker import CircleDrive, joint_state_msg, odometry_msg, reference_run
 from terrain_soil.params import TerrainParams, default_values
 
@@ -55,11 +55,7 @@ class Remote:
 
     def trigger(self, service: str) -> Trigger.Response:
         """Call one of the node's Trigger services."""
-        client = self.tester.create_client(Trigger, f"/terrain_soil/{service}")
-        try:
-            return call_service(self.executor, client, Trigger.Request())
-        finally:
-            self.tester.destroy_client(client)
+        return trigger(self.executor, self.tester, service)
 
     def set_parameters(self, **values: Any) -> list[Any]:
         """Set parameters through /terrain_soil/set_parameters (dots in names as '__')."""
