@@ -36,6 +36,7 @@ __all__ = [
 ]
 
 STANDARD_GRAVITY_M_S2 = 9.80665
+_BELOW_ONE = float(np.nextafter(1.0, 0.0))
 
 
 def lateral_force_demand_n(
@@ -154,8 +155,8 @@ def lateral_displacement_m(
     Paper Eqs. (4)-(5), Section 3.2.2 ("the lateral displacement can be estimated").
     """
     ratio = np.abs(np.asarray(force_demand_n, dtype=float)) / np.asarray(capacity_n, dtype=float)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        j = -np.asarray(shear_modulus_m, dtype=float) * np.log1p(-ratio)
+    # Clipped below 1 so that log1p stays finite; where the tire slides it becomes inf below.
+    j = -np.asarray(shear_modulus_m, dtype=float) * np.log1p(-np.minimum(ratio, _BELOW_ONE))
     return np.where(ratio < 1.0, j, np.inf)
 
 
