@@ -506,7 +506,10 @@ class TerrainModel:
             # Cells that can overlap the patch wherever in its cell the patch centre lies.
             reach_cell = cell * 1.5 + half_diag * math.sin(0.5 * _HEADING_BIN_RAD)
             near.append(dist[keep] <= reach_cell)
-            half_extent = max(half_extent, (m + 1) << int(level))
+            if keep.any():
+                # A coarse element's anchor lies up to one cell below the patch-centre cell.
+                reach_cells = int(max(np.abs(gx[keep]).max(), np.abs(gy[keep]).max())) + 1
+                half_extent = max(half_extent, reach_cells << int(level))
         lay = np.concatenate(layer).astype(np.int64)
         sdx = np.concatenate(dx).astype(np.int64)
         sdy = np.concatenate(dy).astype(np.int64)

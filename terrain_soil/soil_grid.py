@@ -93,7 +93,9 @@ class SoilGrid:
         self.column_area_m2 = self.resolution_m**2
         self._slots: dict[tuple[int, int], int] = {}
         self._tile_keys: list[tuple[int, int]] = []
-        self._allocate(16)
+        # About 1 GiB of address space at the defaults, backed only as tiles are used.
+        self._reserve_tiles = max(16, (1 << 30) // (self.n_layers * self.cells_per_tile * 40))
+        self._allocate(self._reserve_tiles)
 
     def _level(self, depth_m: float, ratio: float) -> int:
         """Coarsening level of a layer: cells of at most ``ratio`` x depth, tiles stay whole."""
@@ -107,11 +109,10 @@ class SoilGrid:
     def _allocate(self, capacity: int) -> None:
         # One row of four values per element, so a step gathers and scatters each
         # element's whole state at once: density, plastic density, max stress, last update.
-        self.state = np.empty((capacity, self.n_layers, self.cells_per_tile, 4))
-        self.state[..., DENSITY] = self.initial_density_kg_m3
-        self.state[..., PLASTIC] = self.initial_density_kg_m3
-        self.state[..., MAX_STRESS] = self.initial_max_stress_pa
-        self.state[..., LAST_UPDATE] = 0.0
+        # Zeroed memory is only reserved until touched, so a large capacity costs nothing
+        # until tiles are used (each is initialized when allocated) and the pool rarely
+        # has to grow, which would copy it in the middle of a step.
+        self.state = np.zeros((capacity, self.n_layers, self.cells_per_tile, 4))
         self.scratch = np.zeros((capacity, self.n_layers, self.cells_per_tile), dtype=np.int64)
         # Rows as 32-byte records: take/put on them is several times faster than
         # fancy indexing of a 2-D array.
@@ -159,8 +160,9 @@ class SoilGrid:
 
     @property
     def memory_bytes(self) -> int:
-        """Bytes held by the soil state pool."""
-        return self.state.nbytes + self.scratch.nbytes
+        """Bytes of the soil state in use: the allocated tiles (the reserve is not touched)."""
+        per_tile = (self.state.nbytes + self.scratch.nbytes) // self.state.shape[0]
+        return self.n_tiles * per_tile
 
     def tile_slot(self, tile_x: int, tile_y: int) -> int:
         """Slot of a tile in the pool, allocating it (undisturbed soil) if new."""
@@ -168,8 +170,13 @@ class SoilGrid:
         slot = self._slots.get(key)
         if slot is None:
             slot = len(self._tile_keys)
-            if slot == self.density.shape[0]:
+            if slot == self.state.shape[0]:
                 self._grow()
+            tile = self.state[slot]
+            tile[..., DENSITY] = self.initial_density_kg_m3
+            tile[..., PLASTIC] = self.initial_density_kg_m3
+            tile[..., MAX_STRESS] = self.initial_max_stress_pa
+            tile[..., LAST_UPDATE] = 0.0
             self._slots[key] = slot
             self._tile_keys.append(key)
         return slot
@@ -390,7 +397,7 @@ class SoilGrid:
                 "density or layers); load it with the parameters it was saved with"
             )
         keys = [tuple(int(v) for v in k) for k in arrays["tile_keys"]]
-        capacity = max(16, 1 << max(len(keys) - 1, 0).bit_length())
+        capacity = max(self._reserve_tiles, 1 << max(len(keys) - 1, 0).bit_length())
         self._slots = {k: i for i, k in enumerate(keys)}
         self._tile_keys = list(keys)
         self._allocate(capacity)
@@ -404,4 +411,4 @@ class SoilGrid:
         """Forget every tile: undisturbed soil everywhere."""
         self._slots = {}
         self._tile_keys = []
-        self._allocate(16)
+        self._allocate(self._reserve_tiles)
