@@ -995,8 +995,8 @@ def evaluate_bag(bag: str | Path, params: TerrainParams, out_dir: str | Path, *,
     log = ResultLog(params.wheel_names)
     writer = OutputBagWriter(out / OUTPUT_BAG_NAME, params)
     # Output dividers and the tick counter as in the node: wrenches and map on every n-th tick.
-    wrench_every = max(1, int(round(rate / params["wrench_rate_hz"])))
-    map_every = max(1, int(round(rate / params["map_rate_hz"])))
+    wrench_every = interfaces.output_divider(rate, params["wrench_rate_hz"])
+    map_every = interfaces.output_divider(rate, params["map_rate_hz"])
     stale_timeout = params["stale_input_timeout_s"]
     bar = _Progress(n_steps, progress)
     resets = 0

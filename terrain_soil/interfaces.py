@@ -450,7 +450,12 @@ def soil_map_msg(types: MessageTypes, columns: dict[str, np.ndarray], stamp_s: f
 
 
 # --- the update decision and the layout text, shared by the node and the bag tool -----------
-__all__ += ["layout_yaml", "step_or_zero"]
+__all__ += ["layout_yaml", "output_divider", "step_or_zero"]
+
+
+def output_divider(update_rate_hz: float, rate_hz: float) -> int:
+    """Publish an output every n-th update so that its rate is close to ``rate_hz`` [-]."""
+    return max(1, int(round(update_rate_hz / rate_hz)))
 
 
 def step_or_zero(model: TerrainModel, tracker: InputTracker, now_s: float, dt_s: float,

@@ -263,7 +263,6 @@ class _Stencil:
     offset_y_m: NDArray
     valid: NDArray
     near: NDArray
-    size: int
     half_extent_cells: int
 
     def padded(self, capacity: int) -> _Stencil:
@@ -277,7 +276,7 @@ class _Stencil:
 
         return _Stencil(pad(self.dx), pad(self.dy), pad(self.layer), pad(self.depth_m),
                         pad(self.offset_x_m), pad(self.offset_y_m), pad(self.valid, 0.0),
-                        pad(self.near, False), self.size, self.half_extent_cells)
+                        pad(self.near, False), self.half_extent_cells)
 
 
 _PAD_QUANTUM = 64
@@ -523,7 +522,6 @@ class TerrainModel:
             offset_y_m=(sdy * cell_of_element).astype(np.float32),
             valid=np.ones(len(lay), dtype=np.float32),
             near=np.concatenate(near),
-            size=len(lay),
             half_extent_cells=half_extent,
         ).padded(-(-len(lay) // _PAD_QUANTUM) * _PAD_QUANTUM)
         self._stencils[key] = st
@@ -665,8 +663,8 @@ class TerrainModel:
         inside = np.flatnonzero(cover)
         where = near.take(inside)
         weight = cover.take(inside).astype(np.float64)
-        compression = st.thickness_m.reshape(-1).take(where) * (
-            1.0 - grid.initial_density_kg_m3 / rho_new.take(topo.inverse.take(where)))
+        compression = grid.compression_m(st.thickness_m.reshape(-1).take(where),
+                                         rho_new.take(topo.inverse.take(where)))
         bins = st.owner_layer.reshape(-1).take(where)
         n_bins = n * grid.n_layers
         covered = np.bincount(bins, weight, minlength=n_bins)

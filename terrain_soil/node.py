@@ -171,11 +171,6 @@ def _qos(profile: Mapping[str, Any]) -> QoSProfile:
     )
 
 
-def _divider(update_rate_hz: float, rate_hz: float) -> int:
-    """Publish every n-th tick so that the rate is close to ``rate_hz`` [-]."""
-    return max(1, int(round(update_rate_hz / rate_hz)))
-
-
 # --- loop statistics ------------------------------------------------------------------
 @dataclass
 class LoopStats:
@@ -516,8 +511,8 @@ class TerrainSoilNode(Node):
 
     def _configure_dividers(self) -> None:
         rate = self._values["update_rate_hz"]
-        self._wrench_every = _divider(rate, self._values["wrench_rate_hz"])
-        self._map_every = _divider(rate, self._values["map_rate_hz"])
+        self._wrench_every = interfaces.output_divider(rate, self._values["wrench_rate_hz"])
+        self._map_every = interfaces.output_divider(rate, self._values["map_rate_hz"])
 
     def _now_s(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9

@@ -150,7 +150,7 @@ class SoilGrid:
 
     @property
     def rows(self) -> NDArray:
-        """The state as (elements, 4) rows, indexed by :meth:`flat_index`."""
+        """The state as (elements, 4) rows, indexed by :meth:`element_index`."""
         return self.state.reshape(-1, 4)
 
     @property
@@ -186,15 +186,6 @@ class SoilGrid:
         return (
             np.floor(np.asarray(x_m) / self.resolution_m).astype(np.int64),
             np.floor(np.asarray(y_m) / self.resolution_m).astype(np.int64),
-        )
-
-    def flat_index(
-        self, slot: NDArray, layer: NDArray, cell_x: NDArray, cell_y: NDArray
-    ) -> NDArray:
-        """Index into the raveled state arrays of element (slot, layer, column)."""
-        t = self.tile_cells
-        return (slot * self.n_layers + layer) * self.cells_per_tile + (cell_y % t) * t + (
-            cell_x % t
         )
 
     def element_index(
@@ -267,9 +258,9 @@ class SoilGrid:
         self.relax_rows(self.state[:n].reshape(-1, 4), now_s, time_constant_s)
 
     # --- derived quantities ---------------------------------------------------
-    def compression_m(self, density: NDArray, layer: NDArray) -> NDArray:
-        """Thickness lost by elements of the given layers at the given densities [m]."""
-        return self.layer_thickness_m[layer] * (1.0 - self.initial_density_kg_m3 / density)
+    def compression_m(self, thickness_m: NDArray, density: NDArray) -> NDArray:
+        """Thickness lost by layers of undisturbed ``thickness_m`` at ``density`` (mass kept) [m]."""
+        return thickness_m * (1.0 - self.initial_density_kg_m3 / density)
 
     def columns(self, *, centre_xy_m: tuple[float, float] | None = None,
                 radius_m: float | None = None) -> dict[str, NDArray]:
@@ -313,7 +304,7 @@ class SoilGrid:
             anchor = (ly & mask) * t + (lx & mask)
             dens[:, :, k] = self.density[slots, k, :][:, anchor]
         dens = dens.reshape(-1, self.n_layers)
-        rut = (self.layer_thickness_m[None, :] * (1.0 - self.initial_density_kg_m3 / dens)).sum(1)
+        rut = self.compression_m(self.layer_thickness_m[None, :], dens).sum(1)
         return {
             "x_m": (cx + 0.5) * self.resolution_m,
             "y_m": (cy + 0.5) * self.resolution_m,
