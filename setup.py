@@ -19,7 +19,8 @@ setup(
         ("share/" + package_name + "/msg_config", glob("msg_config/*")),
         ("share/" + package_name + "/launch", glob("launch/*.py")),
     ],
-    install_requires=["setuptools", "numpy", "pyyaml"],
+    # numba compiles the soil grid's index bookkeeping (see terrain_soil/soil_grid.py).
+    install_requires=["setuptools", "numpy", "pyyaml", "numba>=0.59"],
     extras_require={
         # ROS 2 Jazzy from PyPI wheels, for machines without a ROS installation.
         "ros": ["ros-jazzy-rclpy[fastrtps]", "ros-jazzy-common-interfaces"],

@@ -31,7 +31,9 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import multiprocessing
 import shutil
+import signal
 import sys
 import time
 from collections.abc import Callable, Iterable, Iterator, Sequence
@@ -57,6 +59,7 @@ __all__ = [
     "BagEvalError",
     "CSV_COLUMNS",
     "EvalResult",
+    "BackgroundBagWriter",
     "OutputBagWriter",
     "ResultLog",
     "TopicSelection",
@@ -748,15 +751,21 @@ class OutputBagWriter:
 
     def write_step(self, time_ns: int, result: StepResult, *, wrenches: bool) -> None:
         """The snapshot and totals of one step and, when ``wrenches``, every wheel's wrench."""
+        self.write_rows(time_ns, result.time_s, result.wheel_table(), result.vehicle_row(),
+                        wrenches=wrenches)
+
+    def write_rows(self, time_ns: int, model_time_s: float, table: NDArray, vehicle_row: NDArray, *,
+                   wrenches: bool) -> None:
+        """:meth:`write_step` from a step's wheel table and vehicle row."""
         stamp_s = time_ns * 1e-9
         if wrenches:
             for k, topic in enumerate(self.wrench_topics):
                 self.write_msg(topic, time_ns, interfaces.wheel_wrench_msg(
-                    self.types, result, k, stamp_s, self.wheel_frames[k]))
+                    self.types, table, k, stamp_s, self.wheel_frames[k]))
         self.write_msg(self.topics["wheel_snapshot"][0], time_ns,
-                       interfaces.wheel_snapshot_msg(self.types, result))
+                       interfaces.wheel_snapshot_msg(self.types, model_time_s, self.wheel_names, table))
         self.write_msg(self.topics["vehicle_totals"][0], time_ns,
-                       interfaces.vehicle_totals_msg(self.types, result))
+                       interfaces.vehicle_totals_msg(self.types, model_time_s, vehicle_row))
 
     def write_map(self, time_ns: int, columns: dict[str, NDArray], centre_xy: tuple[float, float],
                   radius_m: float) -> None:
@@ -771,6 +780,150 @@ class OutputBagWriter:
     def abort(self) -> None:
         """Drop the bag after an error."""
         self._writer.abort()
+
+
+class BackgroundBagWriter:
+    """
+    An :class:`OutputBagWriter` in a child process, so that serializing and writing
+    the output messages (rosbags is pure Python) runs on the other core while this
+    one steps the model.
+
+    Steps are sent to the child in batches of ``batch_steps`` rows of arrays;
+    the child builds and writes exactly the messages :meth:`OutputBagWriter.write_rows`
+    writes, in the same order, so the bag is byte-identical to a synchronous one.
+    An error in the child comes back as a :class:`BagEvalError` at the next batch or
+    at :meth:`close`.
+    """
+
+    def __init__(self, path: str | Path, params: TerrainParams, *, batch_steps: int = 16) -> None:
+        self.path = _fresh_bag_path(Path(path))
+        self.typestore = jazzy_typestore()
+        self.types = message_types(self.typestore)
+        cfg = interfaces.load_topic_config()
+        self._map_topic = cfg["outputs"]["soil_map"]["topic"]
+        self._world_frame = cfg["frames"]["world"]
+        n = len(params.wheel_names)
+        self._batch = batch_steps
+        self._time_ns = np.zeros(batch_steps, dtype=np.int64)
+        self._wrenches = np.zeros(batch_steps, dtype=bool)
+        self._model_time_s = np.zeros(batch_steps)
+        self._tables = np.zeros((batch_steps, n, len(WHEEL_FIELDS)))
+        self._vehicle = np.zeros((batch_steps, len(VEHICLE_FIELDS)))
+        self._pending = 0
+        # fork: the child starts at once with the imported modules and the typestore.
+        ctx = multiprocessing.get_context("fork")
+        self._conn, child_conn = ctx.Pipe()
+        self._process = ctx.Process(target=_bag_writer_child, name="terrain-soil-bag-writer",
+                                    args=(child_conn, self.path, params, self.typestore), daemon=True)
+        self._process.start()
+        child_conn.close()
+
+    def _expect(self, word: str) -> None:
+        try:
+            reply = self._conn.recv()
+        except (EOFError, OSError):
+            reply = ("error", f"the writer process ended (exit code {self._process.exitcode})")
+        if reply[0] != word:
+            self._stop()
+            raise BagEvalError(f"writing the output bag {self.path} failed: {reply[1]}")
+
+    def _send(self, item: tuple[Any, ...]) -> None:
+        try:
+            self._conn.send(item)
+        except (BrokenPipeError, OSError):
+            # The child stopped: its reason is waiting in the pipe.
+            self._expect("never")
+
+    def _flush(self) -> None:
+        k = self._pending
+        if k:
+            self._send(("steps", self._time_ns[:k].copy(), self._model_time_s[:k].copy(),
+                        self._tables[:k].copy(), self._vehicle[:k].copy(), self._wrenches[:k].copy()))
+            self._pending = 0
+
+    def write_layout(self, time_ns: int) -> None:
+        """See :meth:`OutputBagWriter.write_layout`."""
+        self._send(("layout", int(time_ns)))
+
+    def write_step(self, time_ns: int, result: StepResult, *, wrenches: bool) -> None:
+        """See :meth:`OutputBagWriter.write_step`; batched."""
+        k = self._pending
+        self._time_ns[k] = time_ns
+        self._model_time_s[k] = result.time_s
+        self._tables[k] = result.wheel_table()
+        self._vehicle[k] = result.vehicle_row()
+        self._wrenches[k] = wrenches
+        self._pending = k + 1
+        if self._pending == self._batch:
+            self._flush()
+
+    def write_map(self, time_ns: int, columns: dict[str, NDArray], centre_xy: tuple[float, float],
+                  radius_m: float) -> None:
+        """See :meth:`OutputBagWriter.write_map`; serialized here, written in order."""
+        self._flush()
+        msg = interfaces.soil_map_msg(self.types, columns, time_ns * 1e-9, self._world_frame,
+                                      centre_xy, radius_m)
+        self._send(("raw", self._map_topic, int(time_ns),
+                    bytes(self.typestore.serialize_cdr(msg, "sensor_msgs/msg/PointCloud2"))))
+
+    def close(self) -> None:
+        """Write what is pending, finish the bag and wait for the child."""
+        self._flush()
+        self._send(("close",))
+        self._expect("closed")
+        self._stop()
+
+    def abort(self) -> None:
+        """Drop the bag after an error (or an interrupt)."""
+        try:
+            self._conn.send(("abort",))
+        except (BrokenPipeError, OSError):
+            pass
+        self._stop()
+
+    def _stop(self) -> None:
+        self._process.join(timeout=10.0)
+        if self._process.is_alive():
+            self._process.terminate()
+            self._process.join()
+        self._conn.close()
+
+
+def _bag_writer_child(conn: Any, path: Path, params: TerrainParams, typestore: Typestore) -> None:
+    """The child of :class:`BackgroundBagWriter`: runs its commands until close or abort."""
+    # An interrupt reaches the whole process group: the parent decides (abort).
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        writer = OutputBagWriter(path, params, typestore=typestore)
+    except Exception as err:  # noqa: BLE001 - reported to the parent in one line
+        conn.send(("error", f"{type(err).__name__}: {err}"))
+        return
+    try:
+        while True:
+            item = conn.recv()
+            kind = item[0]
+            if kind == "steps":
+                for t_ns, model_t, table, vehicle, wrenches in zip(*item[1:]):
+                    writer.write_rows(int(t_ns), float(model_t), table, vehicle, wrenches=bool(wrenches))
+            elif kind == "raw":
+                writer.write_raw(item[1], item[2], item[3])
+            elif kind == "layout":
+                writer.write_layout(item[1])
+            elif kind == "close":
+                writer.close()
+                conn.send(("closed",))
+                return
+            else:
+                writer.abort()
+                return
+    except EOFError:
+        writer.abort()
+    except Exception as err:  # noqa: BLE001 - reported to the parent in one line
+        writer.abort()
+        try:
+            conn.send(("error", f"{type(err).__name__}: {err}"))
+        except OSError:
+            pass
 
 
 def write_input_bag(path: str | Path, samples: Iterable[Any], params: TerrainParams, *,
@@ -993,7 +1146,7 @@ def evaluate_bag(bag: str | Path, params: TerrainParams, out_dir: str | Path, *,
     model = TerrainModel(params)
     tracker = InputTracker(params, max_speed_m_s=params["max_plausible_speed_m_s"])
     log = ResultLog(params.wheel_names)
-    writer = OutputBagWriter(out / OUTPUT_BAG_NAME, params)
+    writer = BackgroundBagWriter(out / OUTPUT_BAG_NAME, params)
     # Output dividers and the tick counter as in the node: wrenches and map on every n-th tick.
     wrench_every = interfaces.output_divider(rate, params["wrench_rate_hz"])
     map_every = interfaces.output_divider(rate, params["map_rate_hz"])

@@ -386,34 +386,40 @@ def _multiarray(types: MessageTypes, dims: list[tuple[str, int]], data: np.ndarr
     return types.Float64MultiArray(layout=layout, data=np.ascontiguousarray(data, dtype=np.float64))
 
 
-def wheel_wrench_msg(types: MessageTypes, result: StepResult, index: int, stamp_s: float,
+_FORCE_X, _FORCE_Y, _FORCE_Z, _TORQUE = (WHEEL_FIELDS.index(f) for f in (
+    "force_x_n", "force_y_n", "force_z_n", "torque_n_m"))
+
+
+def wheel_wrench_msg(types: MessageTypes, table: np.ndarray, index: int, stamp_s: float,
                      frame_id: str) -> Any:
     """
     ``geometry_msgs/WrenchStamped`` of one wheel in its own frame (x forward, y left, z up).
 
-    Force: the soil's force on the tire (net longitudinal, lateral, normal) [N];
-    torque about the spin axis y: the soil's reaction to the thrust [N m].
+    ``table`` is a step's wheel table (:meth:`StepResult.wheel_table`). Force: the
+    soil's force on the tire (net longitudinal, lateral, normal) [N]; torque about
+    the spin axis y: the soil's reaction to the thrust [N m].
     """
+    row = table[index].tolist()
     wrench = types.Wrench(
-        force=types.Vector3(x=float(result.force_x_n[index]), y=float(result.force_y_n[index]),
-                            z=float(result.force_z_n[index])),
-        torque=types.Vector3(x=0.0, y=-float(result.torque_n_m[index]), z=0.0),
+        force=types.Vector3(x=row[_FORCE_X], y=row[_FORCE_Y], z=row[_FORCE_Z]),
+        torque=types.Vector3(x=0.0, y=-row[_TORQUE], z=0.0),
     )
     return types.WrenchStamped(header=_header(types, stamp_s, frame_id), wrench=wrench)
 
 
-def wheel_snapshot_msg(types: MessageTypes, result: StepResult) -> Any:
-    """The all-wheel snapshot of one step, laid out by :func:`snapshot_layout`."""
-    table = result.wheel_table()
-    names = result.wheel_names
-    data = np.concatenate(([result.time_s], table.ravel()))
-    dims = [("wheel=" + ",".join(names), len(names)), ("field=" + ",".join(WHEEL_FIELDS), len(WHEEL_FIELDS))]
+def wheel_snapshot_msg(types: MessageTypes, time_s: float, wheel_names: Sequence[str],
+                       table: np.ndarray) -> Any:
+    """The all-wheel snapshot of one step (model time, wheel table), laid out by
+    :func:`snapshot_layout`."""
+    data = np.concatenate(([time_s], np.asarray(table, dtype=np.float64).ravel()))
+    dims = [("wheel=" + ",".join(wheel_names), len(wheel_names)),
+            ("field=" + ",".join(WHEEL_FIELDS), len(WHEEL_FIELDS))]
     return _multiarray(types, dims, data, 1)
 
 
-def vehicle_totals_msg(types: MessageTypes, result: StepResult) -> Any:
-    """Vehicle totals (``data[0]`` time, then :data:`VEHICLE_FIELDS`)."""
-    data = np.concatenate(([result.time_s], result.vehicle_row()))
+def vehicle_totals_msg(types: MessageTypes, time_s: float, vehicle_row: np.ndarray) -> Any:
+    """Vehicle totals (``data[0]`` model time, then :data:`VEHICLE_FIELDS`)."""
+    data = np.concatenate(([time_s], vehicle_row))
     return _multiarray(types, [("field=" + ",".join(VEHICLE_FIELDS), len(VEHICLE_FIELDS))], data, 1)
 
 

@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numba
 import numpy as np
 from numpy.typing import NDArray
 
@@ -246,103 +247,76 @@ class StepResult:
         return np.array([getattr(self, f) for f in VEHICLE_FIELDS], dtype=np.float64)
 
 
-@dataclass
+_PAD_QUANTUM = 64
+
+#: One stencil entry: its cell offset and layer, and the constants of that layer.
+_ENTRY = np.dtype([
+    ("dx", np.int64), ("dy", np.int64), ("layer", np.int64), ("level", np.int64),
+    ("depth_m", np.float32), ("offset_x_m", np.float32), ("offset_y_m", np.float32),
+    ("valid", np.float32), ("inv_cell_m", np.float32), ("near", np.bool_),
+    ("thickness_m", np.float64), ("volume_factor", np.float64),
+])
+
+
+@dataclass(frozen=True)
 class _Stencil:
     """
     Elements (relative to the patch-centre cell) within reach of one patch shape.
 
-    Arrays are padded to ``capacity`` entries; padding repeats the first element
-    with ``valid`` = 0 so that it adds nothing.
+    ``fields`` holds one array per :data:`_ENTRY` field, an entry per element;
+    ``pad`` the values that fill a row up to a longer capacity: the first element
+    with ``valid`` = 0 and ``near`` False, so that it adds nothing.
     """
 
-    dx: NDArray
-    dy: NDArray
-    layer: NDArray
-    depth_m: NDArray
-    offset_x_m: NDArray
-    offset_y_m: NDArray
-    valid: NDArray
-    near: NDArray
+    fields: dict[str, NDArray]
+    pad: dict[str, Any]
     half_extent_cells: int
 
-    def padded(self, capacity: int) -> _Stencil:
-        """This stencil padded to ``capacity`` entries."""
-        extra = capacity - len(self.dx)
-        if extra <= 0:
-            return self
-
-        def pad(a: NDArray, value: Any = None) -> NDArray:
-            return np.concatenate((a, np.full(extra, a[0] if value is None else value, a.dtype)))
-
-        return _Stencil(pad(self.dx), pad(self.dy), pad(self.layer), pad(self.depth_m),
-                        pad(self.offset_x_m), pad(self.offset_y_m), pad(self.valid, 0.0),
-                        pad(self.near, False), self.half_extent_cells)
+    def __len__(self) -> int:
+        return len(self.fields["dx"])
 
 
-_PAD_QUANTUM = 64
-
-
-@dataclass(frozen=True)
 class _StencilSet:
-    """The stencils of all wheels stacked into (wheels, elements) arrays, with per-element
-    constants of their layers."""
+    """
+    The stencils of all wheels as (wheels, capacity) arrays, one per :data:`_ENTRY`
+    field, and the flat indices of the entries near each patch.
 
-    dx: NDArray
-    dy: NDArray
-    layer: NDArray
-    level: NDArray
-    level_index: NDArray
-    owner_layer: NDArray
-    depth_m: NDArray
-    offset_x_m: NDArray
-    offset_y_m: NDArray
-    inv_cell_m: NDArray
-    valid: NDArray
-    half_extent_cells: NDArray
-    thickness_m: NDArray
-    volume_factor: NDArray
-    near_patch: NDArray
-    n_levels: int
+    A wheel whose bin changes has its row replaced in place (:meth:`set_rows`); only
+    a stencil longer than the capacity makes a new set.
+    """
 
-    @classmethod
-    def stack(cls, stencils: list[_Stencil], grid: SoilGrid) -> _StencilSet:
-        capacity = max(len(st.dx) for st in stencils)
-        sts = [st.padded(capacity) for st in stencils]
-        n = len(sts)
-        layer = np.stack([st.layer for st in sts])
-        level = grid.layer_level[layer]
-        n_levels = int(grid.layer_level.max()) + 1
-        cell = grid.layer_cell_m[layer]
-        return cls(
-            dx=np.stack([st.dx for st in sts]),
-            dy=np.stack([st.dy for st in sts]),
-            layer=layer,
-            level=level,
-            level_index=np.arange(n)[:, None] * n_levels + level,
-            owner_layer=np.arange(n)[:, None] * grid.n_layers + layer,
-            depth_m=np.stack([st.depth_m for st in sts]),
-            offset_x_m=np.stack([st.offset_x_m for st in sts]),
-            offset_y_m=np.stack([st.offset_y_m for st in sts]),
-            inv_cell_m=(1.0 / cell).astype(np.float32),
-            valid=np.stack([st.valid for st in sts]),
-            half_extent_cells=np.array([st.half_extent_cells for st in sts]),
-            thickness_m=grid.layer_thickness_m[layer],
-            volume_factor=grid.layer_thickness_m[layer] * cell * cell * grid.initial_density_kg_m3,
-            near_patch=np.flatnonzero(np.stack([st.near for st in sts])),
-            n_levels=n_levels,
-        )
+    def __init__(self, stencils: list[_Stencil], grid: SoilGrid, capacity: int) -> None:
+        n = len(stencils)
+        self.capacity = capacity
+        self._n_layers = grid.n_layers
+        self._rows = np.arange(n)[:, None]
+        for name in _ENTRY.names:
+            setattr(self, name, np.empty((n, capacity), dtype=_ENTRY[name]))
+        self.half_extent_cells = np.zeros(n, dtype=np.int64)
+        self.set_rows(list(range(n)), stencils)
+
+    def set_rows(self, rows: list[int], stencils: list[_Stencil]) -> None:
+        """Put ``stencils`` (each at most ``capacity`` long) into ``rows``."""
+        for w, st in zip(rows, stencils):
+            k = len(st)
+            for name, values in st.fields.items():
+                row = getattr(self, name)[w]
+                row[:k] = values
+                row[k:] = st.pad[name]
+            self.half_extent_cells[w] = st.half_extent_cells
+        self.owner_layer = self._rows * self._n_layers + self.layer
+        self.near_patch = np.flatnonzero(self.near)
 
 
 @dataclass(frozen=True)
 class _Topology:
-    """Flat element index of every (wheel, stencil entry) pair and its de-duplication."""
+    """The distinct soil elements of every (wheel, stencil entry) pair."""
 
-    elem: NDArray
-    rep: NDArray
     unique: NDArray
     u_elem: NDArray
     inverse: NDArray
     u_volume_factor: NDArray
+    u_thickness_m: NDArray
 
 
 class TerrainModel:
@@ -363,7 +337,8 @@ class TerrainModel:
         self._configure(params)
         self._grid = self._new_grid()
         self._stencils: dict[tuple[int, int], _Stencil] = {}
-        self._stack_key: tuple[bytes, bytes] | None = None
+        self._stack_keys: list[tuple[int, int]] | None = None
+        self._stack_version = 0
         self._topology_key: tuple[Any, ...] | None = None
         self.reset()
 
@@ -450,7 +425,7 @@ class TerrainModel:
         self._configure(new)
         # Stencils depend on the tire width.
         self._stencils.clear()
-        self._stack_key = None
+        self._stack_keys = None
 
     def reset(self) -> None:
         """Undisturbed soil, zero energies, model time 0."""
@@ -510,20 +485,31 @@ class TerrainModel:
                 reach_cells = int(max(np.abs(gx[keep]).max(), np.abs(gy[keep]).max())) + 1
                 half_extent = max(half_extent, reach_cells << int(level))
         lay = np.concatenate(layer).astype(np.int64)
-        sdx = np.concatenate(dx).astype(np.int64)
-        sdy = np.concatenate(dy).astype(np.int64)
+        entries = np.zeros(len(lay), dtype=_ENTRY)
+        entries["dx"] = np.concatenate(dx)
+        entries["dy"] = np.concatenate(dy)
+        entries["layer"] = lay
+        entries["level"] = grid.layer_level[lay]
         cell_of_element = grid.layer_cell_m[lay]
-        st = _Stencil(
-            dx=sdx,
-            dy=sdy,
-            layer=lay,
-            depth_m=grid.layer_depth_m[lay].astype(np.float32),
-            offset_x_m=(sdx * cell_of_element).astype(np.float32),
-            offset_y_m=(sdy * cell_of_element).astype(np.float32),
-            valid=np.ones(len(lay), dtype=np.float32),
-            near=np.concatenate(near),
-            half_extent_cells=half_extent,
-        ).padded(-(-len(lay) // _PAD_QUANTUM) * _PAD_QUANTUM)
+        entries["depth_m"] = grid.layer_depth_m[lay]
+        entries["offset_x_m"] = entries["dx"] * cell_of_element
+        entries["offset_y_m"] = entries["dy"] * cell_of_element
+        entries["valid"] = 1.0
+        entries["inv_cell_m"] = 1.0 / cell_of_element
+        entries["near"] = np.concatenate(near)
+        entries["thickness_m"] = grid.layer_thickness_m[lay]
+        entries["volume_factor"] = (grid.layer_thickness_m[lay] * cell_of_element * cell_of_element
+                                    * grid.initial_density_kg_m3)
+        pad = entries[:1].copy()
+        pad["valid"] = 0.0
+        pad["near"] = False
+        # Padded to a multiple of the quantum: stencils of neighbouring bins then have one
+        # length, and the set's capacity rarely has to change.
+        capacity = -(-len(lay) // _PAD_QUANTUM) * _PAD_QUANTUM
+        entries = np.concatenate((entries, np.repeat(pad, capacity - len(lay))))
+        st = _Stencil(fields={name: np.ascontiguousarray(entries[name]) for name in _ENTRY.names},
+                      pad={name: pad[name][0] for name in _ENTRY.names},
+                      half_extent_cells=half_extent)
         self._stencils[key] = st
         return st
 
@@ -596,20 +582,11 @@ class TerrainModel:
         valid = st.valid
         ccx, ccy = grid.cell_of(pcx, pcy)
         topo = self._topology(st, ccx, ccy)
-        elem, rep, unique, u_elem = topo.elem, topo.rep, topo.unique, topo.u_elem
+        unique, u_elem, inverse = topo.unique, topo.u_elem, topo.inverse
 
         # Element positions in each patch frame: small numbers, so float32 is exact enough.
-        # base_*[w, level]: centre of the patch-centre cell of that level, from the patch centre.
         f32 = np.float32
-        cell = res * 2.0 ** np.arange(st.n_levels)
-        base_x = (((ccx[:, None] >> np.arange(st.n_levels)) + 0.5) * cell - pcx[:, None]).astype(f32)
-        base_y = (((ccy[:, None] >> np.arange(st.n_levels)) + 0.5) * cell - pcy[:, None]).astype(f32)
-        ex = base_x.reshape(-1).take(st.level_index) + st.offset_x_m
-        ey = base_y.reshape(-1).take(st.level_index) + st.offset_y_m
-        cw = c.astype(f32)[:, None]
-        sw = s.astype(f32)[:, None]
-        xi = cw * ex + sw * ey
-        eta = cw * ey - sw * ex
+        xi, eta = _patch_frame(ccx, ccy, pcx, pcy, c, s, st.level, st.offset_x_m, st.offset_y_m, res)
         col = lambda a: np.asarray(a, dtype=f32)[:, None]  # noqa: E731 - per-wheel column
         if self._cerruti:
             # The soil carries the reaction of the forces the tire receives.
@@ -626,9 +603,8 @@ class TerrainModel:
         sigma = (sigma * valid).ravel().astype(np.float64)
 
         # Stresses of several wheels on one element add up.
-        n_pairs = len(elem)
-        sigma_total = np.bincount(rep, sigma, minlength=n_pairs)
-        u_sigma = sigma_total.take(unique)
+        n_elements = len(unique)
+        u_sigma = np.bincount(inverse, sigma, minlength=n_elements)
 
         rows = grid.gather_rows(u_elem)
         grid.relax_rows(rows, t0, law.time_constant_s)
@@ -645,36 +621,20 @@ class TerrainModel:
         u_power = physics.compaction_power_w(u_sigma, rho_old, rho_new, volume, dt)
 
         # Each wheel is charged the power of an element in proportion to its stress there.
-        positive = np.maximum(sigma, 0.0)
-        positive_total = np.bincount(rep, positive, minlength=n_pairs)
-        # Where no wheel compresses an element its power is zero too, so 0 / tiny = 0.
-        per_stress = u_power / np.maximum(positive_total.take(unique), 1e-300)
-        p_compaction = (per_stress.take(topo.inverse) * positive).reshape(n, -1).sum(axis=1)
+        p_compaction = _share_power(sigma, inverse, u_power, n)
 
         # Sinkage: the compression of the soil under each patch, layer by layer the mean of
         # the cells weighted by the share of each cell inside the patch (a box filter), so
         # that it does not jump as cells enter and leave a patch at an oblique heading.
-        near = st.near_patch
-        inv_cell = st.inv_cell_m.reshape(-1).take(near)
-        half_length = np.repeat(0.5 * length.astype(f32), xi.shape[1]).take(near)
-        cover = (np.clip(0.5 + (half_length - np.abs(xi.reshape(-1).take(near))) * inv_cell, 0.0, 1.0)
-                 * np.clip(0.5 + (f32(0.5 * width) - np.abs(eta.reshape(-1).take(near))) * inv_cell,
-                           0.0, 1.0))
-        inside = np.flatnonzero(cover)
-        where = near.take(inside)
-        weight = cover.take(inside).astype(np.float64)
-        compression = grid.compression_m(st.thickness_m.reshape(-1).take(where),
-                                         rho_new.take(topo.inverse.take(where)))
-        bins = st.owner_layer.reshape(-1).take(where)
-        n_bins = n * grid.n_layers
-        covered = np.bincount(bins, weight, minlength=n_bins)
-        per_layer = np.bincount(bins, compression * weight, minlength=n_bins) / np.maximum(
-            covered, 1e-12)
-        sinkage = per_layer.reshape(n, grid.n_layers).sum(axis=1)
+        u_compression = grid.compression_m(topo.u_thickness_m, rho_new)
+        sinkage = _covered_sinkage(
+            st.near_patch, xi.reshape(-1), eta.reshape(-1), st.inv_cell_m.reshape(-1),
+            0.5 * length, 0.5 * width, st.owner_layer.reshape(-1), inverse, u_compression,
+            n, grid.n_layers)
 
         result = self._wheel_forces(dt, t1, sinkage, vx, vy, spin, yaw_rate, p_compaction)
         result.extras.update(
-            n_elements=int(len(unique)), n_pairs=int(n_pairs),
+            n_elements=int(n_elements), n_pairs=int(inverse.size),
             stress_pairs=(xi, eta, depth, pressure, length, sigma.reshape(n, -1), valid),
         )
         self._time_s = t1
@@ -702,41 +662,35 @@ class TerrainModel:
         stays in a 5 cm cell for about 16 steps.
         """
         grid = self._grid
-        key = (self._stack_key, ccx.tobytes(), ccy.tobytes(), grid.generation)
+        key = (self._stack_version, ccx.tobytes(), ccy.tobytes(), grid.generation)
         if key == self._topology_key:
             return self._topology_cache
-        t = grid.tile_cells
-        half = st.half_extent_cells
-        # A coarse layer's element lives at its cell's anchor column.
-        cx = ((ccx[:, None] >> st.level) + st.dx) << st.level
-        cy = ((ccy[:, None] >> st.level) + st.dy) << st.level
-        elem = grid.element_index(
-            cx, cy, st.layer,
-            (ccx - half) // t, (ccy - half) // t, (ccx + half) // t, (ccy + half) // t,
-        ).ravel()
-        order = np.arange(len(elem))
-        scratch = grid.scratch.reshape(-1)
-        scratch[elem] = order
-        rep = scratch.take(elem)
-        unique = np.flatnonzero(rep == order)
-        position = np.zeros(len(elem), dtype=np.int64)
-        position[unique] = np.arange(len(unique))
+        u_elem, unique, inverse = grid.stencil_elements(
+            ccx, ccy, st.level, st.dx, st.dy, st.layer, st.half_extent_cells)
         topo = _Topology(
-            elem=elem, rep=rep, unique=unique, u_elem=elem.take(unique),
-            inverse=position.take(rep),
+            unique=unique, u_elem=u_elem, inverse=inverse,
             u_volume_factor=st.volume_factor.reshape(-1).take(unique),
+            u_thickness_m=st.thickness_m.reshape(-1).take(unique),
         )
         self._topology_key = key
         self._topology_cache = topo
         return topo
 
     def _stencil_set(self, hbin: NDArray, lbin: NDArray) -> _StencilSet:
-        """The stacked stencils for these bins; the last set is kept (bins change rarely)."""
-        key = (hbin.tobytes(), lbin.tobytes())
-        if key != self._stack_key:
-            stencils = [self._stencil(int(h), int(k)) for h, k in zip(hbin, lbin)]
-            self._stack = _StencilSet.stack(stencils, self._grid)
-            self._stack_key = key
+        """The stacked stencils for these bins; rows of wheels whose bin changed are replaced."""
+        keys = list(zip(hbin.tolist(), lbin.tolist()))
+        old = self._stack_keys
+        if keys == old:
+            return self._stack
+        stencils = [self._stencil(h, k) for h, k in keys]
+        longest = max(len(st) for st in stencils)
+        if old is None or longest > self._stack.capacity:
+            self._stack = _StencilSet(stencils, self._grid, longest)
+        else:
+            changed = [w for w, (a, b) in enumerate(zip(keys, old)) if a != b]
+            self._stack.set_rows(changed, [stencils[w] for w in changed])
+        self._stack_keys = keys
+        self._stack_version += 1
         return self._stack
 
     def _wheel_forces(self, dt, t1, sinkage, vx, vy, spin, yaw_rate, p_compaction) -> StepResult:
@@ -837,3 +791,82 @@ class TerrainModel:
             total_energy_j=float(energy.sum()), max_turning_speed_m_s=self._vehicle_max_speed,
             slide_out_margin=1.0, turn_radius_m=1e9,
         )
+
+
+# --- compiled bookkeeping ------------------------------------------------------------
+# Element positions and sums over the (wheel, stencil entry) pairs into elements and
+# wheels. No physics here: the stresses, the compaction law and the power come from
+# terrain_soil.physics (NumPy); these loops only place and add up, which NumPy would do
+# in a dozen passes over arrays too small to amortize them.
+
+@numba.njit("UniTuple(float32[:, :], 2)(int64[:], int64[:], float64[:], float64[:], float64[:], "
+            "float64[:], int64[:, :], float32[:, :], float32[:, :], float64)", cache=True, nogil=True)
+def _patch_frame(cell_x, cell_y, centre_x, centre_y, cos_heading, sin_heading, level,
+                 offset_x, offset_y, resolution):  # pragma: no cover - compiled
+    """
+    Every stencil element's position in its patch frame (xi along the heading, eta
+    to its left) [m]: the centre of the element's cell, from the patch centre.
+
+    The cell of the patch centre, a whole number of cells of each layer from the
+    world origin, is taken in float64 relative to the patch centre; the small
+    remainder and the stencil offsets are float32.
+    """
+    rows, width = level.shape
+    xi = np.empty((rows, width), dtype=np.float32)
+    eta = np.empty((rows, width), dtype=np.float32)
+    for r in range(rows):
+        cw = np.float32(cos_heading[r])
+        sw = np.float32(sin_heading[r])
+        for j in range(width):
+            lv = level[r, j]
+            cell = resolution * (1 << lv)
+            ex = np.float32(((cell_x[r] >> lv) + 0.5) * cell - centre_x[r]) + offset_x[r, j]
+            ey = np.float32(((cell_y[r] >> lv) + 0.5) * cell - centre_y[r]) + offset_y[r, j]
+            xi[r, j] = cw * ex + sw * ey
+            eta[r, j] = cw * ey - sw * ex
+    return xi, eta
+
+
+@numba.njit("float64[:](float64[:], int64[:], float64[:], int64)", cache=True, nogil=True)
+def _share_power(sigma, inverse, u_power, n_wheels):  # pragma: no cover - compiled
+    """Per-wheel share of the elements' compaction power, in proportion to each wheel's
+    compressive stress on the element; an element no wheel compresses gives nothing."""
+    total = np.zeros(u_power.shape[0])
+    for p in range(sigma.shape[0]):
+        if sigma[p] > 0.0:
+            total[inverse[p]] += sigma[p]
+    out = np.zeros(n_wheels)
+    per_wheel = sigma.shape[0] // n_wheels
+    for p in range(sigma.shape[0]):
+        if sigma[p] > 0.0:
+            u = inverse[p]
+            out[p // per_wheel] += u_power[u] * (sigma[p] / total[u])
+    return out
+
+
+@numba.njit("float64[:](int64[:], float32[:], float32[:], float32[:], float64[:], float64, int64[:], "
+            "int64[:], float64[:], int64, int64)", cache=True, nogil=True)
+def _covered_sinkage(near, xi, eta, inv_cell, half_length, half_width, owner_layer, inverse,
+                     u_compression, n_wheels, n_layers):  # pragma: no cover - compiled
+    """
+    Sinkage of each wheel: per layer, the mean compression of the cells near its patch
+    weighted by the share of each cell inside the patch, summed over the layers.
+    """
+    per_wheel = xi.shape[0] // n_wheels
+    covered = np.zeros(n_wheels * n_layers)
+    weighted = np.zeros(n_wheels * n_layers)
+    for q in range(near.shape[0]):
+        p = near[q]
+        w = p // per_wheel
+        along = min(max(0.5 + (half_length[w] - abs(xi[p])) * inv_cell[p], 0.0), 1.0)
+        across = min(max(0.5 + (half_width - abs(eta[p])) * inv_cell[p], 0.0), 1.0)
+        cover = along * across
+        if cover > 0.0:
+            b = owner_layer[p]
+            covered[b] += cover
+            weighted[b] += cover * u_compression[inverse[p]]
+    sinkage = np.zeros(n_wheels)
+    for b in range(n_wheels * n_layers):
+        if covered[b] > 0.0:
+            sinkage[b // n_layers] += weighted[b] / covered[b]
+    return sinkage

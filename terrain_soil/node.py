@@ -632,12 +632,15 @@ class TerrainSoilNode(Node):
                           model_error=error)
 
     def _publish(self, result: StepResult, now_s: float) -> None:
-        self._snapshot_pub.publish(interfaces.wheel_snapshot_msg(MESSAGE_TYPES, result))
-        self._totals_pub.publish(interfaces.vehicle_totals_msg(MESSAGE_TYPES, result))
+        table = result.wheel_table()
+        self._snapshot_pub.publish(interfaces.wheel_snapshot_msg(
+            MESSAGE_TYPES, result.time_s, result.wheel_names, table))
+        self._totals_pub.publish(interfaces.vehicle_totals_msg(
+            MESSAGE_TYPES, result.time_s, result.vehicle_row()))
         tick = self._loop.ticks
         if tick % self._wrench_every == 0:
             for i, (pub, frame) in enumerate(zip(self._wrench_pubs, self._wheel_frames)):
-                pub.publish(interfaces.wheel_wrench_msg(MESSAGE_TYPES, result, i, now_s, frame))
+                pub.publish(interfaces.wheel_wrench_msg(MESSAGE_TYPES, table, i, now_s, frame))
         if tick % self._map_every == 0:
             pose = self._tracker.vehicle_pose()
             if pose is not None:

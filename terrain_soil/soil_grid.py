@@ -31,10 +31,55 @@ import os
 import tempfile
 from pathlib import Path
 
+import numba
 import numpy as np
 from numpy.typing import NDArray
 
 __all__ = ["SoilGrid", "SoilStateError"]
+
+
+@numba.njit("int64(int64[:], int64[:], int64[:, :], int64[:, :], int64[:, :], int64[:, :], int64[:], "
+            "int64, int64[:], int64[:], int64, int64, int64[:], int64[:], int64[:], int64[:])",
+            cache=True, nogil=True)
+def _stencil_elements(cell_x, cell_y, level, dx, dy, layer, table, span, tile_x0, tile_y0,
+                      shift, n_layers, scratch, unique_elem, first, inverse):  # pragma: no cover - compiled
+    """
+    Element index of every stencil entry and the distinct ones among them.
+
+    Index bookkeeping only (see :meth:`SoilGrid.stencil_elements`), compiled
+    because it is a few integer operations per entry that NumPy would spend
+    a dozen array passes on. ``scratch`` (one int per element of the pool, any
+    content) maps an element to its position among the distinct ones; an entry
+    is checked against ``unique_elem`` before it is trusted, so it never needs
+    clearing.
+    """
+    mask = (1 << shift) - 1
+    count = 0
+    p = 0
+    rows, width = dx.shape
+    for r in range(rows):
+        cx0 = cell_x[r]
+        cy0 = cell_y[r]
+        base = r * span * span
+        for j in range(width):
+            lv = level[r, j]
+            # A coarse layer's element lives at its cell's first (anchor) column.
+            cx = ((cx0 >> lv) + dx[r, j]) << lv
+            cy = ((cy0 >> lv) + dy[r, j]) << lv
+            slot = table[base + ((cx >> shift) - tile_x0[r]) * span + ((cy >> shift) - tile_y0[r])]
+            e = (((slot * n_layers + layer[r, j]) << (2 * shift))
+                 + ((cy & mask) << shift) + (cx & mask))
+            s = scratch[e]
+            if s >= 0 and s < count and unique_elem[s] == e:
+                inverse[p] = s
+            else:
+                scratch[e] = count
+                unique_elem[count] = e
+                first[count] = p
+                inverse[p] = count
+                count += 1
+            p += 1
+    return count
 
 _STATE_FORMAT = 1
 DENSITY, PLASTIC, MAX_STRESS, LAST_UPDATE = range(4)
@@ -188,24 +233,38 @@ class SoilGrid:
             np.floor(np.asarray(y_m) / self.resolution_m).astype(np.int64),
         )
 
-    def element_index(
+    def stencil_elements(
         self,
         cell_x: NDArray,
         cell_y: NDArray,
+        level: NDArray,
+        dx: NDArray,
+        dy: NDArray,
         layer: NDArray,
-        tile_x0: NDArray,
-        tile_y0: NDArray,
-        tile_x1: NDArray,
-        tile_y1: NDArray,
-    ) -> NDArray:
+        half_extent_cells: NDArray,
+    ) -> tuple[NDArray, NDArray, NDArray]:
         """
-        Flat element indices of a batch of (rows, elements) cells, allocating their tiles.
+        The distinct elements of a batch of stencils, allocating their tiles.
 
-        Row r of ``cell_x``/``cell_y`` must lie within tiles ``tile_x0[r]..tile_x1[r]``
-        by ``tile_y0[r]..tile_y1[r]``; those tiles are allocated if new. The tile
-        table of the last call is kept, and the slots of each block of tiles, since
-        wheels stay on the same tiles for many steps.
+        Row r is a stencil around column (``cell_x[r]``, ``cell_y[r]``): entry j is
+        the element of layer ``layer[r, j]`` in the cell ``(dx, dy)[r, j]`` cells of
+        that layer away (cells 2**``level`` columns wide), and every entry lies
+        within ``half_extent_cells[r]`` columns of the centre. The tile table of the
+        last call is kept, and the slots of each block of tiles, since wheels stay
+        on the same tiles for many steps.
+
+        Returns
+        -------
+        tuple of numpy.ndarray
+            (element index of each distinct element, the first entry (flat over
+            rows) that names it, and for every entry its position among the
+            distinct elements).
         """
+        t = self.tile_cells
+        tile_x0 = (cell_x - half_extent_cells) // t
+        tile_y0 = (cell_y - half_extent_cells) // t
+        tile_x1 = (cell_x + half_extent_cells) // t
+        tile_y1 = (cell_y + half_extent_cells) // t
         key = (tile_x0.tobytes(), tile_y0.tobytes(), tile_x1.tobytes(), tile_y1.tobytes())
         if key != self._table_key:
             rows = len(tile_x0)
@@ -223,14 +282,14 @@ class SoilGrid:
             self._table_key = key
             self._table = (table.reshape(-1), span)
         table, span = self._table
-        # Tiles are 2**shift columns wide: shifts and masks instead of // and %.
-        shift = self._tile_shift
-        mask = self.tile_cells - 1
-        row = (np.arange(len(tile_x0)) * span)[:, None]
-        slot = table.take((row + ((cell_x >> shift) - tile_x0[:, None])) * span
-                          + ((cell_y >> shift) - tile_y0[:, None]))
-        return (((slot * self.n_layers + layer) << (2 * shift))
-                + ((cell_y & mask) << shift) + (cell_x & mask))
+        n_entries = dx.size
+        unique_elem = np.empty(n_entries, dtype=np.int64)
+        first = np.empty(n_entries, dtype=np.int64)
+        inverse = np.empty(n_entries, dtype=np.int64)
+        count = _stencil_elements(
+            cell_x, cell_y, level, dx, dy, layer, table, span, tile_x0, tile_y0,
+            self._tile_shift, self.n_layers, self.scratch.reshape(-1), unique_elem, first, inverse)
+        return unique_elem[:count], first[:count], inverse
 
     def gather_rows(self, index: NDArray) -> NDArray:
         """State rows (density, plastic, max stress, last update) of elements, a copy."""
