@@ -124,6 +124,7 @@ def message_types(typestore: Typestore) -> MessageTypes:
         PointCloud2=t["sensor_msgs/msg/PointCloud2"],
         PointField=t["sensor_msgs/msg/PointField"],
         String=t["std_msgs/msg/String"],
+        uint8_sequence=np.asarray,
     )
 
 
@@ -749,29 +750,26 @@ class OutputBagWriter:
         text = interfaces.layout_yaml(self.wheel_names, self._outputs)
         self.write_msg(self.topics["layout"][0], time_ns, self.types.String(data=text))
 
-    def write_step(self, time_ns: int, result: StepResult, *, wrenches: bool) -> None:
-        """The snapshot and totals of one step and, when ``wrenches``, every wheel's wrench."""
+    def write_step(self, time_ns: int, result: StepResult, *, wrench_wheels: Iterable[int]) -> None:
+        """The snapshot and totals of one step, and the wrenches of ``wrench_wheels``."""
         self.write_rows(time_ns, result.time_s, result.wheel_table(), result.vehicle_row(),
-                        wrenches=wrenches)
+                        wrench_wheels=wrench_wheels)
 
     def write_rows(self, time_ns: int, model_time_s: float, table: NDArray, vehicle_row: NDArray, *,
-                   wrenches: bool) -> None:
+                   wrench_wheels: Iterable[int]) -> None:
         """:meth:`write_step` from a step's wheel table and vehicle row."""
         stamp_s = time_ns * 1e-9
-        if wrenches:
-            for k, topic in enumerate(self.wrench_topics):
-                self.write_msg(topic, time_ns, interfaces.wheel_wrench_msg(
-                    self.types, table, k, stamp_s, self.wheel_frames[k]))
+        for k in wrench_wheels:
+            self.write_msg(self.wrench_topics[k], time_ns, interfaces.wheel_wrench_msg(
+                self.types, table, k, stamp_s, self.wheel_frames[k]))
         self.write_msg(self.topics["wheel_snapshot"][0], time_ns,
                        interfaces.wheel_snapshot_msg(self.types, model_time_s, self.wheel_names, table))
         self.write_msg(self.topics["vehicle_totals"][0], time_ns,
                        interfaces.vehicle_totals_msg(self.types, model_time_s, vehicle_row))
 
-    def write_map(self, time_ns: int, columns: dict[str, NDArray], centre_xy: tuple[float, float],
-                  radius_m: float) -> None:
-        """The soil-map PointCloud2 around ``centre_xy`` (world coordinates, as the node sends)."""
-        self.write_msg(self.topics["soil_map"][0], time_ns, interfaces.soil_map_msg(
-            self.types, columns, time_ns * 1e-9, self.world_frame, centre_xy, radius_m))
+    def write_map(self, time_ns: int, msg: Any) -> None:
+        """A soil-map PointCloud2 (:class:`interfaces.SoilMapJob`, as the node sends it)."""
+        self.write_msg(self.topics["soil_map"][0], time_ns, msg)
 
     def close(self) -> None:
         """Finish the bag (index and metadata.yaml)."""
@@ -801,11 +799,12 @@ class BackgroundBagWriter:
         self.types = message_types(self.typestore)
         cfg = interfaces.load_topic_config()
         self._map_topic = cfg["outputs"]["soil_map"]["topic"]
-        self._world_frame = cfg["frames"]["world"]
+        self.world_frame = cfg["frames"]["world"]
         n = len(params.wheel_names)
         self._batch = batch_steps
         self._time_ns = np.zeros(batch_steps, dtype=np.int64)
-        self._wrenches = np.zeros(batch_steps, dtype=bool)
+        # Which wheels' wrenches go out at each step.
+        self._wrench_mask = np.zeros((batch_steps, n), dtype=bool)
         self._model_time_s = np.zeros(batch_steps)
         self._tables = np.zeros((batch_steps, n, len(WHEEL_FIELDS)))
         self._vehicle = np.zeros((batch_steps, len(VEHICLE_FIELDS)))
@@ -838,31 +837,29 @@ class BackgroundBagWriter:
         k = self._pending
         if k:
             self._send(("steps", self._time_ns[:k].copy(), self._model_time_s[:k].copy(),
-                        self._tables[:k].copy(), self._vehicle[:k].copy(), self._wrenches[:k].copy()))
+                        self._tables[:k].copy(), self._vehicle[:k].copy(), self._wrench_mask[:k].copy()))
             self._pending = 0
 
     def write_layout(self, time_ns: int) -> None:
         """See :meth:`OutputBagWriter.write_layout`."""
         self._send(("layout", int(time_ns)))
 
-    def write_step(self, time_ns: int, result: StepResult, *, wrenches: bool) -> None:
+    def write_step(self, time_ns: int, result: StepResult, *, wrench_wheels: Iterable[int]) -> None:
         """See :meth:`OutputBagWriter.write_step`; batched."""
         k = self._pending
         self._time_ns[k] = time_ns
         self._model_time_s[k] = result.time_s
         self._tables[k] = result.wheel_table()
         self._vehicle[k] = result.vehicle_row()
-        self._wrenches[k] = wrenches
+        self._wrench_mask[k] = False
+        self._wrench_mask[k, list(wrench_wheels)] = True
         self._pending = k + 1
         if self._pending == self._batch:
             self._flush()
 
-    def write_map(self, time_ns: int, columns: dict[str, NDArray], centre_xy: tuple[float, float],
-                  radius_m: float) -> None:
+    def write_map(self, time_ns: int, msg: Any) -> None:
         """See :meth:`OutputBagWriter.write_map`; serialized here, written in order."""
         self._flush()
-        msg = interfaces.soil_map_msg(self.types, columns, time_ns * 1e-9, self._world_frame,
-                                      centre_xy, radius_m)
         self._send(("raw", self._map_topic, int(time_ns),
                     bytes(self.typestore.serialize_cdr(msg, "sensor_msgs/msg/PointCloud2"))))
 
@@ -903,8 +900,9 @@ def _bag_writer_child(conn: Any, path: Path, params: TerrainParams, typestore: T
             item = conn.recv()
             kind = item[0]
             if kind == "steps":
-                for t_ns, model_t, table, vehicle, wrenches in zip(*item[1:]):
-                    writer.write_rows(int(t_ns), float(model_t), table, vehicle, wrenches=bool(wrenches))
+                for t_ns, model_t, table, vehicle, mask in zip(*item[1:]):
+                    wheels = np.flatnonzero(mask).tolist()
+                    writer.write_rows(int(t_ns), float(model_t), table, vehicle, wrench_wheels=wheels)
             elif kind == "raw":
                 writer.write_raw(item[1], item[2], item[3])
             elif kind == "layout":
@@ -1149,6 +1147,7 @@ def evaluate_bag(bag: str | Path, params: TerrainParams, out_dir: str | Path, *,
     writer = BackgroundBagWriter(out / OUTPUT_BAG_NAME, params)
     # Output dividers and the tick counter as in the node: wrenches and map on every n-th tick.
     wrench_every = interfaces.output_divider(rate, params["wrench_rate_hz"])
+    n_wheels = len(params.wheel_names)
     map_every = interfaces.output_divider(rate, params["map_rate_hz"])
     stale_timeout = params["stale_input_timeout_s"]
     bar = _Progress(n_steps, progress)
@@ -1172,11 +1171,12 @@ def evaluate_bag(bag: str | Path, params: TerrainParams, out_dir: str | Path, *,
             model_errors += error is not None
             pose = tracker.vehicle_pose()
             log.add((now_ns - start_ns) * 1e-9, result, pose, stale)
-            writer.write_step(now_ns, result, wrenches=(k - 1) % wrench_every == 0)
+            writer.write_step(now_ns, result, wrench_wheels=interfaces.wrench_wheels(
+                k - 1, n_wheels, wrench_every))
             if pose is not None and (k - 1) % map_every == 0:
-                centre, radius = (pose[0], pose[1]), params["map_radius_m"]
-                writer.write_map(now_ns, model.grid.columns(centre_xy_m=centre, radius_m=radius),
-                                 centre, radius)
+                job = interfaces.SoilMapJob(model.grid, (pose[0], pose[1]), params["map_radius_m"],
+                                            now_ns * 1e-9, writer.world_frame)
+                writer.write_map(now_ns, job.advance(writer.types))
             bar.update(k)
         writer.close()
     except BaseException:

@@ -40,10 +40,13 @@ __all__ = [
     "wheel_snapshot_msg",
     "vehicle_totals_msg",
     "soil_map_msg",
+    "SoilMapJob",
 ]
 
 #: A message type namespace: attributes Header, Time, Vector3, Wrench, WrenchStamped,
-#: Float64MultiArray, MultiArrayLayout, MultiArrayDimension, PointCloud2, PointField.
+#: Float64MultiArray, MultiArrayLayout, MultiArrayDimension, PointCloud2, PointField, and
+#: uint8_sequence, which turns a uint8 NumPy array into what the message classes take for
+#: a uint8[] field fastest (rclpy copies bytes at once but a NumPy array value by value).
 MessageTypes = SimpleNamespace
 
 
@@ -451,17 +454,79 @@ def soil_map_msg(types: MessageTypes, columns: dict[str, np.ndarray], stamp_s: f
     return types.PointCloud2(
         header=_header(types, stamp_s, frame_id), height=1, width=len(points), fields=fields,
         is_bigendian=False, point_step=20, row_step=20 * len(points),
-        data=np.frombuffer(points.tobytes(), dtype=np.uint8), is_dense=True,
+        data=types.uint8_sequence(np.frombuffer(points.tobytes(), dtype=np.uint8)), is_dense=True,
     )
 
 
+class SoilMapJob:
+    """
+    A soil map (:func:`soil_map_msg`) read from the grid a few tiles at a time.
+
+    Reading the columns near the vehicle takes milliseconds, longer than a tick
+    of a fast loop; the node spreads it over several ticks with
+    :meth:`advance`, the bag tool reads everything at once. A soil reset or load
+    while the job runs abandons it.
+
+    Parameters
+    ----------
+    grid : SoilGrid
+        The soil to map.
+    centre_xy : tuple of float
+        Centre of the map, world frame [m].
+    radius_m : float
+        Radius of the map [m].
+    stamp_s : float
+        Stamp of the message [s].
+    frame_id : str
+        Frame of the points (the world frame).
+    """
+
+    def __init__(self, grid: Any, centre_xy: tuple[float, float], radius_m: float, stamp_s: float,
+                 frame_id: str) -> None:
+        self._grid = grid
+        self._generation = grid.generation
+        self._tiles = grid.tiles_near(centre_xy, radius_m)
+        self._next = 0
+        self._parts: list[dict[str, np.ndarray]] = []
+        self._args = (stamp_s, frame_id, centre_xy, radius_m)
+        self.done = False
+
+    def advance(self, types: MessageTypes, max_tiles: int | None = None) -> Any:
+        """Read up to ``max_tiles`` more tiles (all when None); the message once all are read."""
+        if self.done:
+            return None
+        if self._grid.generation != self._generation:
+            self.done = True
+            return None
+        stop = len(self._tiles) if max_tiles is None else min(len(self._tiles), self._next + max_tiles)
+        self._parts.append(self._grid.columns(tiles=self._tiles[self._next:stop]))
+        self._next = stop
+        if stop < len(self._tiles):
+            return None
+        self.done = True
+        columns = {key: np.concatenate([part[key] for part in self._parts]) for key in self._parts[0]}
+        stamp_s, frame_id, centre_xy, radius_m = self._args
+        return soil_map_msg(types, columns, stamp_s, frame_id, centre_xy, radius_m)
+
+
 # --- the update decision and the layout text, shared by the node and the bag tool -----------
-__all__ += ["layout_yaml", "output_divider", "step_or_zero"]
+__all__ += ["layout_yaml", "output_divider", "step_or_zero", "wrench_wheels"]
 
 
 def output_divider(update_rate_hz: float, rate_hz: float) -> int:
     """Publish an output every n-th update so that its rate is close to ``rate_hz`` [-]."""
     return max(1, int(round(update_rate_hz / rate_hz)))
+
+
+def wrench_wheels(tick: int, n_wheels: int, every: int) -> range:
+    """
+    The wheels whose wrench goes out on update ``tick`` (0 for the first).
+
+    Each wheel's wrench goes out every ``every``-th update, wheel i on the updates
+    with ``(tick - i) % every == 0``: staggered, so that a fast loop publishes a
+    few wrenches per update instead of all of them on one update in ``every``.
+    """
+    return range(tick % every, n_wheels, every)
 
 
 def step_or_zero(model: TerrainModel, tracker: InputTracker, now_s: float, dt_s: float,

@@ -249,7 +249,8 @@ class StepResult:
 
 _PAD_QUANTUM = 64
 
-#: One stencil entry: its cell offset and layer, and the constants of that layer.
+#: The fields of one stencil entry, and their types: its cell offset and layer, and the
+#: constants of that layer.
 _ENTRY = np.dtype([
     ("dx", np.int64), ("dy", np.int64), ("layer", np.int64), ("level", np.int64),
     ("depth_m", np.float32), ("offset_x_m", np.float32), ("offset_y_m", np.float32),
@@ -447,6 +448,7 @@ class TerrainModel:
 
     # --- geometry -----------------------------------------------------------------
     def _stencil(self, heading_bin: int, length_bin: int) -> _Stencil:
+        """The elements within reach of a patch of this (heading, length) bin (kept)."""
         key = (heading_bin, length_bin)
         st = self._stencils.get(key)
         if st is not None:
@@ -454,62 +456,31 @@ class TerrainModel:
         grid = self._grid
         half_l = 0.5 * length_bin * _LENGTH_QUANTUM_M
         half_b = 0.5 * self._width_m
-        reach = self._params["grid.reach_depth_ratio"]
         angle = (heading_bin + 0.5) * _HEADING_BIN_RAD
-        c, s = math.cos(angle), math.sin(angle)
-        half_diag = math.hypot(half_l, half_b)
-        dx, dy, layer, near = [], [], [], []
-        half_extent = 0
-        for k, (depth, cell, level) in enumerate(
-                zip(grid.layer_depth_m, grid.layer_cell_m, grid.layer_level)):
-            # Slack covers the heading bin (rotation by half a bin) and the patch centre
-            # lying anywhere in its cell of this layer.
-            margin = reach * depth + half_diag * math.sin(0.5 * _HEADING_BIN_RAD) + cell * math.sqrt(0.5)
-            m = int(math.ceil((half_diag + margin) / cell)) + 1
-            off = np.arange(-m, m + 1)
-            gx, gy = (a.ravel() for a in np.meshgrid(off, off, indexing="xy"))
-            px, py = gx * cell, gy * cell
-            xi = c * px + s * py
-            eta = -s * px + c * py
-            dist = np.hypot(np.maximum(np.abs(xi) - half_l, 0.0),
-                            np.maximum(np.abs(eta) - half_b, 0.0))
-            keep = dist <= margin
-            dx.append(gx[keep])
-            dy.append(gy[keep])
-            layer.append(np.full(int(keep.sum()), k))
-            # Cells that can overlap the patch wherever in its cell the patch centre lies.
-            reach_cell = cell * 1.5 + half_diag * math.sin(0.5 * _HEADING_BIN_RAD)
-            near.append(dist[keep] <= reach_cell)
-            if keep.any():
-                # A coarse element's anchor lies up to one cell below the patch-centre cell.
-                reach_cells = int(max(np.abs(gx[keep]).max(), np.abs(gy[keep]).max())) + 1
-                half_extent = max(half_extent, reach_cells << int(level))
-        lay = np.concatenate(layer).astype(np.int64)
-        entries = np.zeros(len(lay), dtype=_ENTRY)
-        entries["dx"] = np.concatenate(dx)
-        entries["dy"] = np.concatenate(dy)
-        entries["layer"] = lay
-        entries["level"] = grid.layer_level[lay]
-        cell_of_element = grid.layer_cell_m[lay]
-        entries["depth_m"] = grid.layer_depth_m[lay]
-        entries["offset_x_m"] = entries["dx"] * cell_of_element
-        entries["offset_y_m"] = entries["dy"] * cell_of_element
-        entries["valid"] = 1.0
-        entries["inv_cell_m"] = 1.0 / cell_of_element
-        entries["near"] = np.concatenate(near)
-        entries["thickness_m"] = grid.layer_thickness_m[lay]
-        entries["volume_factor"] = (grid.layer_thickness_m[lay] * cell_of_element * cell_of_element
-                                    * grid.initial_density_kg_m3)
-        pad = entries[:1].copy()
-        pad["valid"] = 0.0
-        pad["near"] = False
+        sdx, sdy, lay, near, half_extent = _stencil_cells(
+            half_l, half_b, math.cos(angle), math.sin(angle), math.sin(0.5 * _HEADING_BIN_RAD),
+            self._params["grid.reach_depth_ratio"], grid.layer_depth_m, grid.layer_cell_m,
+            grid.layer_level)
+        cell = grid.layer_cell_m[lay]
+        values = {
+            "dx": sdx, "dy": sdy, "layer": lay, "level": grid.layer_level[lay],
+            "depth_m": grid.layer_depth_m[lay], "offset_x_m": sdx * cell, "offset_y_m": sdy * cell,
+            "valid": 1.0, "inv_cell_m": 1.0 / cell, "near": near,
+            "thickness_m": grid.layer_thickness_m[lay],
+            "volume_factor": grid.layer_thickness_m[lay] * cell * cell * grid.initial_density_kg_m3,
+        }
         # Padded to a multiple of the quantum: stencils of neighbouring bins then have one
-        # length, and the set's capacity rarely has to change.
-        capacity = -(-len(lay) // _PAD_QUANTUM) * _PAD_QUANTUM
-        entries = np.concatenate((entries, np.repeat(pad, capacity - len(lay))))
-        st = _Stencil(fields={name: np.ascontiguousarray(entries[name]) for name in _ENTRY.names},
-                      pad={name: pad[name][0] for name in _ENTRY.names},
-                      half_extent_cells=half_extent)
+        # length, and the set's capacity rarely has to change. Padding repeats the first
+        # element with valid = 0 and near False, so that it adds nothing.
+        n, capacity = len(lay), -(-len(lay) // _PAD_QUANTUM) * _PAD_QUANTUM
+        fields, pad = {}, {}
+        for name, v in values.items():
+            a = np.empty(capacity, dtype=_ENTRY[name])
+            a[:n] = v
+            pad[name] = {"valid": 0.0, "near": False}.get(name, a[0])
+            a[n:] = pad[name]
+            fields[name] = a
+        st = _Stencil(fields=fields, pad=pad, half_extent_cells=half_extent)
         self._stencils[key] = st
         return st
 
@@ -794,6 +765,64 @@ class TerrainModel:
 
 
 # --- compiled bookkeeping ------------------------------------------------------------
+@numba.njit("Tuple((int64[:], int64[:], int64[:], boolean[:], int64))(float64, float64, float64, "
+            "float64, float64, float64, float64[:], float64[:], int64[:])", cache=True, nogil=True)
+def _stencil_cells(half_length, half_width, cos_heading, sin_heading, sin_half_bin, reach_ratio,
+                   layer_depth, layer_cell, layer_level):  # pragma: no cover - compiled
+    """
+    The cells of every layer within reach of a patch of one (heading, length) bin.
+
+    Per layer, a cell (dx, dy) of that layer's size, relative to the patch-centre
+    cell, is in reach when its centre lies within ``reach_ratio`` x depth of the
+    patch rectangle, plus slack for the heading bin (a rotation by up to half a bin)
+    and for the patch centre lying anywhere in its cell. ``near`` marks the cells
+    that can overlap the patch. Cells run row by row (dy outer, dx inner), layer
+    after layer.
+
+    Returns
+    -------
+    tuple
+        (dx, dy, layer, near, half extent in columns of the stencil's reach).
+    """
+    half_diag = math.hypot(half_length, half_width)
+    total = 0
+    for k in range(layer_depth.shape[0]):
+        margin = reach_ratio * layer_depth[k] + half_diag * sin_half_bin + layer_cell[k] * math.sqrt(0.5)
+        m = int(math.ceil((half_diag + margin) / layer_cell[k])) + 1
+        total += (2 * m + 1) * (2 * m + 1)
+    dx = np.empty(total, dtype=np.int64)
+    dy = np.empty(total, dtype=np.int64)
+    layer = np.empty(total, dtype=np.int64)
+    near = np.empty(total, dtype=np.bool_)
+    n = 0
+    half_extent = 0
+    for k in range(layer_depth.shape[0]):
+        cell = layer_cell[k]
+        margin = reach_ratio * layer_depth[k] + half_diag * sin_half_bin + cell * math.sqrt(0.5)
+        # Cells that can overlap the patch wherever in its cell the patch centre lies.
+        reach_cell = cell * 1.5 + half_diag * sin_half_bin
+        m = int(math.ceil((half_diag + margin) / cell)) + 1
+        widest = -1
+        for gy in range(-m, m + 1):
+            for gx in range(-m, m + 1):
+                px = gx * cell
+                py = gy * cell
+                xi = cos_heading * px + sin_heading * py
+                eta = -sin_heading * px + cos_heading * py
+                dist = math.hypot(max(abs(xi) - half_length, 0.0), max(abs(eta) - half_width, 0.0))
+                if dist <= margin:
+                    dx[n] = gx
+                    dy[n] = gy
+                    layer[n] = k
+                    near[n] = dist <= reach_cell
+                    n += 1
+                    widest = max(widest, abs(gx), abs(gy))
+        if widest >= 0:
+            # A coarse element's anchor lies up to one cell below the patch-centre cell.
+            half_extent = max(half_extent, (widest + 1) << layer_level[k])
+    return dx[:n], dy[:n], layer[:n], near[:n], half_extent
+
+
 # Element positions and sums over the (wheel, stencil entry) pairs into elements and
 # wheels. No physics here: the stresses, the compaction law and the power come from
 # terrain_soil.physics (NumPy); these loops only place and add up, which NumPy would do

@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import rclpy
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -77,12 +78,15 @@ _RCLError = _rclpy_impl.RCLError
 _LATE_FACTOR = 1.5
 # Repeated warnings of one kind are logged at most this often [s].
 _LOG_THROTTLE_S = 5.0
+# Tiles of the soil map read per tick (about 0.1 ms each), see interfaces.SoilMapJob.
+_MAP_TILES_PER_TICK = 8
 
 #: rclpy message classes for the builders of :mod:`terrain_soil.interfaces`.
 MESSAGE_TYPES = interfaces.MessageTypes(
     Header=Header, Time=Time, Vector3=Vector3, Wrench=Wrench, WrenchStamped=WrenchStamped,
     Float64MultiArray=Float64MultiArray, MultiArrayLayout=MultiArrayLayout,
     MultiArrayDimension=MultiArrayDimension, PointCloud2=PointCloud2, PointField=PointField,
+    uint8_sequence=np.ndarray.tobytes,
 )
 
 
@@ -442,6 +446,7 @@ class TerrainSoilNode(Node):
         self._config = topic_config or interfaces.load_topic_config()
         wheel_frame = self._config["frames"]["wheel"]
         self._world_frame = self._config["frames"]["world"]
+        self._map_job: interfaces.SoilMapJob | None = None
         self._pose_topic = self._config["inputs"]["pose"]["topic"] or ""
 
         names = self._model.wheel_names
@@ -638,16 +643,22 @@ class TerrainSoilNode(Node):
         self._totals_pub.publish(interfaces.vehicle_totals_msg(
             MESSAGE_TYPES, result.time_s, result.vehicle_row()))
         tick = self._loop.ticks
-        if tick % self._wrench_every == 0:
-            for i, (pub, frame) in enumerate(zip(self._wrench_pubs, self._wheel_frames)):
-                pub.publish(interfaces.wheel_wrench_msg(MESSAGE_TYPES, table, i, now_s, frame))
-        if tick % self._map_every == 0:
+        for i in interfaces.wrench_wheels(tick, len(self._wrench_pubs), self._wrench_every):
+            self._wrench_pubs[i].publish(interfaces.wheel_wrench_msg(
+                MESSAGE_TYPES, table, i, now_s, self._wheel_frames[i]))
+        if tick % self._map_every == 0 and self._map_job is None:
             pose = self._tracker.vehicle_pose()
             if pose is not None:
-                centre, radius = (pose[0], pose[1]), self._values["map_radius_m"]
-                columns = self._model.grid.columns(centre_xy_m=centre, radius_m=radius)
-                self._map_pub.publish(interfaces.soil_map_msg(
-                    MESSAGE_TYPES, columns, now_s, self._world_frame, centre, radius))
+                self._map_job = interfaces.SoilMapJob(
+                    self._model.grid, (pose[0], pose[1]), self._values["map_radius_m"], now_s,
+                    self._world_frame)
+        if self._map_job is not None:
+            # A few tiles per tick, so that the map does not stall a fast loop.
+            cloud = self._map_job.advance(MESSAGE_TYPES, _MAP_TILES_PER_TICK)
+            if self._map_job.done:
+                self._map_job = None
+            if cloud is not None:
+                self._map_pub.publish(cloud)
 
     def _on_diagnostics(self) -> None:
         now_s = self._now_s()

@@ -39,21 +39,26 @@ __all__ = ["SoilGrid", "SoilStateError"]
 
 
 @numba.njit("int64(int64[:], int64[:], int64[:, :], int64[:, :], int64[:, :], int64[:, :], int64[:], "
-            "int64, int64[:], int64[:], int64, int64, int64[:], int64[:], int64[:], int64[:])",
+            "int64, int64[:], int64[:], int64, int64, int64[:], int64[:], int64[:])",
             cache=True, nogil=True)
 def _stencil_elements(cell_x, cell_y, level, dx, dy, layer, table, span, tile_x0, tile_y0,
-                      shift, n_layers, scratch, unique_elem, first, inverse):  # pragma: no cover - compiled
+                      shift, n_layers, unique_elem, first, inverse):  # pragma: no cover - compiled
     """
     Element index of every stencil entry and the distinct ones among them.
 
     Index bookkeeping only (see :meth:`SoilGrid.stencil_elements`), compiled
     because it is a few integer operations per entry that NumPy would spend
-    a dozen array passes on. ``scratch`` (one int per element of the pool, any
-    content) maps an element to its position among the distinct ones; an entry
-    is checked against ``unique_elem`` before it is trusted, so it never needs
-    clearing.
+    a dozen array passes on. The distinct elements are found with a small
+    open-addressing hash table (twice the entries, a power of two), which stays
+    in cache where a table over the whole pool would not.
     """
     mask = (1 << shift) - 1
+    n_entries = dx.size
+    bits = 1
+    while (1 << bits) < 2 * n_entries:
+        bits += 1
+    slots = np.full(1 << bits, -1, dtype=np.int64)
+    slot_mask = (1 << bits) - 1
     count = 0
     p = 0
     rows, width = dx.shape
@@ -66,20 +71,27 @@ def _stencil_elements(cell_x, cell_y, level, dx, dy, layer, table, span, tile_x0
             # A coarse layer's element lives at its cell's first (anchor) column.
             cx = ((cx0 >> lv) + dx[r, j]) << lv
             cy = ((cy0 >> lv) + dy[r, j]) << lv
-            slot = table[base + ((cx >> shift) - tile_x0[r]) * span + ((cy >> shift) - tile_y0[r])]
-            e = (((slot * n_layers + layer[r, j]) << (2 * shift))
+            tile = table[base + ((cx >> shift) - tile_x0[r]) * span + ((cy >> shift) - tile_y0[r])]
+            e = (((tile * n_layers + layer[r, j]) << (2 * shift))
                  + ((cy & mask) << shift) + (cx & mask))
-            s = scratch[e]
-            if s >= 0 and s < count and unique_elem[s] == e:
-                inverse[p] = s
-            else:
-                scratch[e] = count
-                unique_elem[count] = e
-                first[count] = p
-                inverse[p] = count
-                count += 1
+            # Fibonacci hashing, linear probing.
+            h = ((e * -7046029254386353131) >> (64 - bits)) & slot_mask
+            while True:
+                u = slots[h]
+                if u < 0:
+                    slots[h] = count
+                    unique_elem[count] = e
+                    first[count] = p
+                    inverse[p] = count
+                    count += 1
+                    break
+                if unique_elem[u] == e:
+                    inverse[p] = u
+                    break
+                h = (h + 1) & slot_mask
             p += 1
     return count
+
 
 _STATE_FORMAT = 1
 DENSITY, PLASTIC, MAX_STRESS, LAST_UPDATE = range(4)
@@ -139,7 +151,7 @@ class SoilGrid:
         self._slots: dict[tuple[int, int], int] = {}
         self._tile_keys: list[tuple[int, int]] = []
         # About 1 GiB of address space at the defaults, backed only as tiles are used.
-        self._reserve_tiles = max(16, (1 << 30) // (self.n_layers * self.cells_per_tile * 40))
+        self._reserve_tiles = max(16, (1 << 30) // (self.n_layers * self.cells_per_tile * 32))
         self._allocate(self._reserve_tiles)
 
     def _level(self, depth_m: float, ratio: float) -> int:
@@ -158,7 +170,6 @@ class SoilGrid:
         # until tiles are used (each is initialized when allocated) and the pool rarely
         # has to grow, which would copy it in the middle of a step.
         self.state = np.zeros((capacity, self.n_layers, self.cells_per_tile, 4))
-        self.scratch = np.zeros((capacity, self.n_layers, self.cells_per_tile), dtype=np.int64)
         # Rows as 32-byte records: take/put on them is several times faster than
         # fancy indexing of a 2-D array.
         self._row_records = self.state.reshape(-1, 4).view(np.dtype((np.void, 32))).reshape(-1)
@@ -206,7 +217,7 @@ class SoilGrid:
     @property
     def memory_bytes(self) -> int:
         """Bytes of the soil state in use: the allocated tiles (the reserve is not touched)."""
-        per_tile = (self.state.nbytes + self.scratch.nbytes) // self.state.shape[0]
+        per_tile = self.state.nbytes // self.state.shape[0]
         return self.n_tiles * per_tile
 
     def tile_slot(self, tile_x: int, tile_y: int) -> int:
@@ -288,7 +299,7 @@ class SoilGrid:
         inverse = np.empty(n_entries, dtype=np.int64)
         count = _stencil_elements(
             cell_x, cell_y, level, dx, dy, layer, table, span, tile_x0, tile_y0,
-            self._tile_shift, self.n_layers, self.scratch.reshape(-1), unique_elem, first, inverse)
+            self._tile_shift, self.n_layers, unique_elem, first, inverse)
         return unique_elem[:count], first[:count], inverse
 
     def gather_rows(self, index: NDArray) -> NDArray:
@@ -321,8 +332,17 @@ class SoilGrid:
         """Thickness lost by layers of undisturbed ``thickness_m`` at ``density`` (mass kept) [m]."""
         return thickness_m * (1.0 - self.initial_density_kg_m3 / density)
 
+    def tiles_near(self, centre_xy_m: tuple[float, float], radius_m: float) -> NDArray:
+        """Slots of the allocated tiles that reach within ``radius_m`` of ``centre_xy_m``."""
+        keys = np.asarray(self._tile_keys, dtype=np.int64).reshape(-1, 2)
+        size = self.tile_cells * self.resolution_m
+        # Distance from the centre to the nearest point of each tile.
+        gap_x = np.maximum(np.abs((keys[:, 0] + 0.5) * size - centre_xy_m[0]) - size / 2, 0.0)
+        gap_y = np.maximum(np.abs((keys[:, 1] + 0.5) * size - centre_xy_m[1]) - size / 2, 0.0)
+        return np.flatnonzero(gap_x * gap_x + gap_y * gap_y <= radius_m * radius_m)
+
     def columns(self, *, centre_xy_m: tuple[float, float] | None = None,
-                radius_m: float | None = None) -> dict[str, NDArray]:
+                radius_m: float | None = None, tiles: NDArray | None = None) -> dict[str, NDArray]:
         """
         The allocated columns: centre position, rut depth and layer densities.
 
@@ -331,6 +351,8 @@ class SoilGrid:
         centre_xy_m, radius_m : optional
             Only the tiles that reach within ``radius_m`` of ``centre_xy_m`` (a soil
             map near the vehicle need not visit the whole drive) [m].
+        tiles : numpy.ndarray, optional
+            Only these tile slots (from :meth:`tiles_near`); overrides the above.
 
         Returns
         -------
@@ -340,14 +362,13 @@ class SoilGrid:
         """
         t = self.tile_cells
         keys = np.asarray(self._tile_keys, dtype=np.int64).reshape(-1, 2)
-        slots = np.arange(len(keys))
-        if centre_xy_m is not None and radius_m is not None and len(keys):
-            size = t * self.resolution_m
-            # Distance from the centre to the nearest point of each tile.
-            gap_x = np.maximum(np.abs((keys[:, 0] + 0.5) * size - centre_xy_m[0]) - size / 2, 0.0)
-            gap_y = np.maximum(np.abs((keys[:, 1] + 0.5) * size - centre_xy_m[1]) - size / 2, 0.0)
-            slots = np.flatnonzero(gap_x * gap_x + gap_y * gap_y <= radius_m * radius_m)
-            keys = keys[slots]
+        if tiles is not None:
+            slots = np.asarray(tiles, dtype=np.int64)
+        elif centre_xy_m is not None and radius_m is not None:
+            slots = self.tiles_near(centre_xy_m, radius_m)
+        else:
+            slots = np.arange(len(keys))
+        keys = keys[slots]
         n = len(slots)
         if n == 0:
             empty = np.zeros(0)
@@ -356,19 +377,22 @@ class SoilGrid:
         local = np.arange(self.cells_per_tile)
         cx = (keys[:, 0:1] * t + local[None, :] % t).ravel()
         cy = (keys[:, 1:2] * t + local[None, :] // t).ravel()
-        dens = np.empty((n, self.cells_per_tile, self.n_layers))
+        # Layer by layer, each column reads its layer's element (a coarse layer's at the
+        # cell's anchor column); (layers, columns) so that every pass is contiguous.
+        dens = np.empty((self.n_layers, n * self.cells_per_tile))
+        rut = np.zeros(n * self.cells_per_tile)
         lx, ly = local % t, local // t
         for k, level in enumerate(self.layer_level):
             mask = ~((1 << int(level)) - 1)
             anchor = (ly & mask) * t + (lx & mask)
-            dens[:, :, k] = self.density[slots, k, :][:, anchor]
-        dens = dens.reshape(-1, self.n_layers)
-        rut = self.compression_m(self.layer_thickness_m[None, :], dens).sum(1)
+            layer = self.density[slots, k, :]
+            dens[k] = (layer if level == 0 else layer[:, anchor]).reshape(-1)
+            rut += self.compression_m(self.layer_thickness_m[k], dens[k])
         return {
             "x_m": (cx + 0.5) * self.resolution_m,
             "y_m": (cy + 0.5) * self.resolution_m,
             "rut_depth_m": rut,
-            "density_kg_m3": dens,
+            "density_kg_m3": dens.T,
         }
 
     def column_mass_kg(self) -> NDArray:
