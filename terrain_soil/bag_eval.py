@@ -846,11 +846,17 @@ class BackgroundBagWriter:
 
     def write_step(self, time_ns: int, result: StepResult, *, wrench_wheels: Iterable[int]) -> None:
         """See :meth:`OutputBagWriter.write_step`; batched."""
+        self.write_rows(time_ns, result.time_s, result.wheel_table(), result.vehicle_row(),
+                        wrench_wheels=wrench_wheels)
+
+    def write_rows(self, time_ns: int, model_time_s: float, table: NDArray, vehicle_row: NDArray, *,
+                   wrench_wheels: Iterable[int]) -> None:
+        """See :meth:`OutputBagWriter.write_rows`; batched."""
         k = self._pending
         self._time_ns[k] = time_ns
-        self._model_time_s[k] = result.time_s
-        self._tables[k] = result.wheel_table()
-        self._vehicle[k] = result.vehicle_row()
+        self._model_time_s[k] = model_time_s
+        self._tables[k] = table
+        self._vehicle[k] = vehicle_row
         self._wrench_mask[k] = False
         self._wrench_mask[k, list(wrench_wheels)] = True
         self._pending = k + 1

@@ -378,6 +378,8 @@ class TerrainModel:
         v = p.values
         self._n = len(p.wheel_names)
         self._wheel_load_n = p.wheel_load_n
+        self._load_n = np.full(self._n, p.wheel_load_n)
+        self._load_n.flags.writeable = False
         self._radius_m = p.tire_radius_m
         self._width_m = v["vehicle.tire_width_m"]
         deflection = v["vehicle.tire_deflection_m"]
@@ -666,7 +668,7 @@ class TerrainModel:
 
     def _wheel_forces(self, dt, t1, sinkage, vx, vy, spin, yaw_rate, p_compaction) -> StepResult:
         n = self._n
-        load = np.full(n, self._wheel_load_n)
+        load = self._load_n
         length, _ = self.contact_patch(sinkage)
         area = length * self._width_m
         c, phi, k, gamma = self._cohesion_pa, self._phi_rad, self._k_m, self._gamma
@@ -706,7 +708,11 @@ class TerrainModel:
         direction = np.sign(vx)
         force_x = thrust - direction * (f_compaction + f_bulldoze * moving)
         force_y = np.sign(demand) * carried
-        powers = np.stack((p_compaction, p_long_bulldoze, p_lat_bulldoze, p_shear), axis=1)
+        powers = np.empty((n, len(MECHANISMS)))
+        powers[:, 0] = p_compaction
+        powers[:, 1] = p_long_bulldoze
+        powers[:, 2] = p_lat_bulldoze
+        powers[:, 3] = p_shear
         self._energy += powers * dt
         self._force_x = force_x
         self._force_y = force_y

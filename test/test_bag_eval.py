@@ -18,9 +18,9 @@ import yaml
 from numpy.testing import assert_allclose
 from rosbags.rosbag2 import StoragePlugin, Writer
 
-from terrain_soil import bag_eval
+from terrain_soil import bag_eval, interfaces
 from terrain_soil.bag_eval import CSV_COLUMNS, main, write_input_bag
-from terrain_soil.model import WHEEL_FIELDS
+from terrain_soil.model import WHEEL_FIELDS, TerrainModel, wheel_states_from_vehicle
 from terrain_soil.params import TerrainParams
 from terrain_soil.scenarios import get_scenario, run_scenario
 
@@ -186,6 +186,90 @@ def test_rate_flag(tmp_path: Path, clean: dict, params_file: Path, capsys) -> No
     assert summary["rate_hz"] == 50.0
     assert summary["steps"] == pytest.approx(clean["summary"]["steps"] / 2, abs=1)
     assert_allclose(summary["energy_j"], clean["summary"]["energy_j"], rtol=0.03)
+
+
+# --- the output writer ---------------------------------------------------------------------------
+def _write_clean_outputs(writer, clean: dict, params: TerrainParams) -> None:
+    """The clean run's steps (wrenches every other step, staggered) and a map, into ``writer``."""
+    arrays = clean["result"].log.arrays()
+    n = len(params.wheel_names)
+    writer.write_layout(0)
+    for k, (model_t, table, vehicle) in enumerate(zip(arrays["model_time_s"], arrays["table"],
+                                                      arrays["vehicle"])):
+        writer.write_rows(1_000_000 * (k + 1), model_t, table, vehicle,
+                          wrench_wheels=interfaces.wrench_wheels(k, n, 2))
+        if k == 10:
+            model = TerrainModel(params)
+            job = interfaces.SoilMapJob(model.grid, (0.0, 0.0), 3.0, 0.011, "odom")
+            writer.write_map(1_000_000 * (k + 1), job.advance(writer.types))
+    writer.close()
+
+
+def test_background_writer_writes_the_synchronous_bag(tmp_path: Path, clean: dict,
+                                                      params: TerrainParams) -> None:
+    _write_clean_outputs(bag_eval.OutputBagWriter(tmp_path / "sync" / "bag", params), clean, params)
+    _write_clean_outputs(bag_eval.BackgroundBagWriter(tmp_path / "child" / "bag", params, batch_steps=7),
+                         clean, params)
+    for name in ("bag.mcap", "metadata.yaml"):
+        assert (tmp_path / "sync" / "bag" / name).read_bytes() == (
+            tmp_path / "child" / "bag" / name).read_bytes(), name
+    messages = bag_eval.read_output_bag(tmp_path / "child" / "bag")
+    steps = len(clean["result"].log)
+    # Every wheel's wrench on every other step.
+    for wheel in params.wheel_names:
+        assert len(messages[f"/terrain_soil/wheels/{wheel}/wrench"]) == pytest.approx(steps / 2, abs=1)
+
+
+def test_background_writer_failure_is_one_line(tmp_path: Path, clean: dict, params: TerrainParams,
+                                               params_file: Path, capsys,
+                                               monkeypatch: pytest.MonkeyPatch) -> None:
+    calls = {"n": 0}
+    write_rows = bag_eval.OutputBagWriter.write_rows
+
+    def failing(self, *args, **kwargs):
+        calls["n"] += 1
+        if calls["n"] > 20:
+            raise OSError(28, "No space left on device")
+        return write_rows(self, *args, **kwargs)
+
+    # The writer's child process is forked from this one, so it inherits the patch.
+    monkeypatch.setattr(bag_eval.OutputBagWriter, "write_rows", failing)
+    line = _refused(capsys, clean["bag"], params_file, tmp_path / "out", "--no-plots")
+    assert "writing the output bag" in line and "No space left on device" in line
+    assert not (tmp_path / "out" / "summary.json").exists()
+
+
+def test_wrenches_are_staggered_over_the_ticks() -> None:
+    for every in (1, 2, 3, 5, 8, 10):
+        ticks = [list(interfaces.wrench_wheels(t, 8, every)) for t in range(3 * every)]
+        for wheel in range(8):
+            sent = [t for t, wheels in enumerate(ticks) if wheel in wheels]
+            # Every wheel once in each run of ``every`` ticks, evenly spaced.
+            assert np.all(np.diff(sent) == every) and len(sent) == 3
+        assert max(len(w) for w in ticks) == -(-8 // every)
+
+
+def test_soil_map_job_in_chunks_equals_one_read(params: TerrainParams) -> None:
+    model = TerrainModel(params)
+    samples = _samples(params)
+    spin = np.zeros(len(params.wheel_names))
+    for s in samples[:40]:
+        model.step(0.02, wheel_states_from_vehicle(params, x_m=s.x_m, y_m=s.y_m, yaw_rad=s.yaw_rad,
+                                                   vx_m_s=s.vx_m_s, vy_m_s=0.0,
+                                                   yaw_rate_rad_s=s.yaw_rate_rad_s, spin_rad_s=spin))
+    types = bag_eval.message_types(bag_eval.jazzy_typestore())
+    centre = (samples[39].x_m, samples[39].y_m)
+    whole = interfaces.SoilMapJob(model.grid, centre, 4.0, 1.0, "odom").advance(types)
+    job = interfaces.SoilMapJob(model.grid, centre, 4.0, 1.0, "odom")
+    parts = [job.advance(types, 2) for _ in range(100) if not job.done]
+    assert all(p is None for p in parts[:-1]) and len(parts) > 2
+    assert whole.width > 0 and parts[-1].width == whole.width
+    assert bytes(parts[-1].data) == bytes(whole.data)
+    # A soil reset while the job runs abandons it.
+    job = interfaces.SoilMapJob(model.grid, centre, 4.0, 1.0, "odom")
+    assert job.advance(types, 1) is None
+    model.reset()
+    assert job.advance(types) is None and job.done
 
 
 # --- messy bags that are handled ----------------------------------------------------------------
