@@ -374,18 +374,27 @@ def _header(types: MessageTypes, stamp_s: float, frame_id: str) -> Any:
     return types.Header(stamp=types.Time(sec=sec, nanosec=nsec), frame_id=frame_id)
 
 
-def _multiarray(types: MessageTypes, dims: list[tuple[str, int]], data: np.ndarray, offset: int) -> Any:
-    stride = []
-    acc = 1
-    for _, size in reversed(dims):
-        acc *= size
-        stride.append(acc)
-    stride.reverse()
-    layout = types.MultiArrayLayout(
-        dim=[types.MultiArrayDimension(label=label, size=size, stride=st)
-             for (label, size), st in zip(dims, stride)],
-        data_offset=offset,
-    )
+# Layouts are the same for every message of a topic: built once per message class.
+_LAYOUTS: dict[tuple[Any, ...], Any] = {}
+
+
+def _multiarray(types: MessageTypes, dims: tuple[tuple[str, int], ...], data: np.ndarray,
+                offset: int) -> Any:
+    key = (types.MultiArrayLayout, dims, offset)
+    layout = _LAYOUTS.get(key)
+    if layout is None:
+        stride = []
+        acc = 1
+        for _, size in reversed(dims):
+            acc *= size
+            stride.append(acc)
+        stride.reverse()
+        layout = types.MultiArrayLayout(
+            dim=[types.MultiArrayDimension(label=label, size=size, stride=st)
+                 for (label, size), st in zip(dims, stride)],
+            data_offset=offset,
+        )
+        _LAYOUTS[key] = layout
     return types.Float64MultiArray(layout=layout, data=np.ascontiguousarray(data, dtype=np.float64))
 
 
@@ -415,15 +424,15 @@ def wheel_snapshot_msg(types: MessageTypes, time_s: float, wheel_names: Sequence
     """The all-wheel snapshot of one step (model time, wheel table), laid out by
     :func:`snapshot_layout`."""
     data = np.concatenate(([time_s], np.asarray(table, dtype=np.float64).ravel()))
-    dims = [("wheel=" + ",".join(wheel_names), len(wheel_names)),
-            ("field=" + ",".join(WHEEL_FIELDS), len(WHEEL_FIELDS))]
+    dims = (("wheel=" + ",".join(wheel_names), len(wheel_names)),
+            ("field=" + ",".join(WHEEL_FIELDS), len(WHEEL_FIELDS)))
     return _multiarray(types, dims, data, 1)
 
 
 def vehicle_totals_msg(types: MessageTypes, time_s: float, vehicle_row: np.ndarray) -> Any:
     """Vehicle totals (``data[0]`` model time, then :data:`VEHICLE_FIELDS`)."""
     data = np.concatenate(([time_s], vehicle_row))
-    return _multiarray(types, [("field=" + ",".join(VEHICLE_FIELDS), len(VEHICLE_FIELDS))], data, 1)
+    return _multiarray(types, (("field=" + ",".join(VEHICLE_FIELDS), len(VEHICLE_FIELDS)),), data, 1)
 
 
 def soil_map_msg(types: MessageTypes, columns: dict[str, np.ndarray], stamp_s: float,

@@ -579,17 +579,11 @@ class TerrainModel:
         n_elements = len(unique)
         u_sigma = np.bincount(inverse, sigma, minlength=n_elements)
 
-        rows = grid.gather_rows(u_elem)
-        grid.relax_rows(rows, t0, law.time_constant_s)
-        rho_old = rows[:, 0].copy()
+        rho_old, plastic_old, max_old = grid.gather(u_elem, t0, law.time_constant_s)
         rho_new, plastic_new, max_new = physics.compaction_step(
-            rho_old, rows[:, 1], rows[:, 2], u_sigma, dt, law
+            rho_old, plastic_old, max_old, u_sigma, dt, law
         )
-        rows[:, 0] = rho_new
-        rows[:, 1] = plastic_new
-        rows[:, 2] = max_new
-        rows[:, 3] = t1
-        grid.scatter_rows(u_elem, rows)
+        grid.scatter(u_elem, rho_new, plastic_new, max_new, t1)
         volume = topo.u_volume_factor / rho_old
         u_power = physics.compaction_power_w(u_sigma, rho_old, rho_new, volume, dt)
 

@@ -27,6 +27,7 @@ touched or read, so idle soil costs nothing.
 
 from __future__ import annotations
 
+import math
 import os
 import tempfile
 from pathlib import Path
@@ -91,6 +92,46 @@ def _stencil_elements(cell_x, cell_y, level, dx, dy, layer, table, span, tile_x0
                 h = (h + 1) & slot_mask
             p += 1
     return count
+
+
+# --- compiled row access -------------------------------------------------------------
+# Rows of the state are (density, plastic density, max stress, last update); reading a
+# row applies the lazy relaxation of the module docstring.
+
+@numba.njit("float64(float64, float64, float64, float64, float64)", cache=True, nogil=True)
+def _relaxed_density(density, plastic, last_update_s, now_s, time_constant_s):  # pragma: no cover
+    """Density after relaxing at zero stress from ``last_update_s`` to ``now_s``."""
+    return plastic + (density - plastic) * math.exp((last_update_s - now_s) / time_constant_s)
+
+
+@numba.njit("void(float64[:, :], int64[:], float64, float64, float64[:], float64[:], float64[:])",
+            cache=True, nogil=True)
+def _gather_relaxed(rows, index, now_s, time_constant_s, density, plastic,
+                    max_stress):  # pragma: no cover - compiled
+    for i in range(index.shape[0]):
+        row = rows[index[i]]
+        density[i] = _relaxed_density(row[0], row[1], row[3], now_s, time_constant_s)
+        plastic[i] = row[1]
+        max_stress[i] = row[2]
+
+
+@numba.njit("void(float64[:, :], int64[:], float64[:], float64[:], float64[:], float64)",
+            cache=True, nogil=True)
+def _scatter(rows, index, density, plastic, max_stress, now_s):  # pragma: no cover - compiled
+    for i in range(index.shape[0]):
+        row = rows[index[i]]
+        row[0] = density[i]
+        row[1] = plastic[i]
+        row[2] = max_stress[i]
+        row[3] = now_s
+
+
+@numba.njit("void(float64[:, :], float64, float64)", cache=True, nogil=True)
+def _relax_rows(rows, now_s, time_constant_s):  # pragma: no cover - compiled
+    for i in range(rows.shape[0]):
+        row = rows[i]
+        row[0] = _relaxed_density(row[0], row[1], row[3], now_s, time_constant_s)
+        row[3] = now_s
 
 
 _STATE_FORMAT = 1
@@ -170,9 +211,6 @@ class SoilGrid:
         # until tiles are used (each is initialized when allocated) and the pool rarely
         # has to grow, which would copy it in the middle of a step.
         self.state = np.zeros((capacity, self.n_layers, self.cells_per_tile, 4))
-        # Rows as 32-byte records: take/put on them is several times faster than
-        # fancy indexing of a 2-D array.
-        self._row_records = self.state.reshape(-1, 4).view(np.dtype((np.void, 32))).reshape(-1)
         self._table_key: tuple[bytes, ...] | None = None
         self._blocks: dict[tuple[int, int, int, int], NDArray] = {}
         # Element indices handed out before this call may now be stale.
@@ -302,30 +340,29 @@ class SoilGrid:
             self._tile_shift, self.n_layers, unique_elem, first, inverse)
         return unique_elem[:count], first[:count], inverse
 
-    def gather_rows(self, index: NDArray) -> NDArray:
-        """State rows (density, plastic, max stress, last update) of elements, a copy."""
-        return self._row_records.take(index).view(np.float64).reshape(-1, 4)
+    def gather(self, index: NDArray, now_s: float, time_constant_s: float) -> tuple[NDArray, NDArray, NDArray]:
+        """
+        State of elements brought up to ``now_s`` (the zero-stress rebound since their last
+        update, see :meth:`relax_all`): copies of their density, plastic density and max stress.
+        """
+        n = len(index)
+        density, plastic, max_stress = np.empty(n), np.empty(n), np.empty(n)
+        _gather_relaxed(self.state.reshape(-1, 4), index, now_s, time_constant_s,
+                        density, plastic, max_stress)
+        return density, plastic, max_stress
 
-    def scatter_rows(self, index: NDArray, rows: NDArray) -> None:
-        """Write back state rows of elements."""
-        self._row_records.put(
-            index, np.ascontiguousarray(rows).view(self._row_records.dtype).reshape(-1), mode="clip"
-        )
+    def scatter(self, index: NDArray, density: NDArray, plastic: NDArray, max_stress: NDArray,
+                now_s: float) -> None:
+        """Write back the state of elements updated at ``now_s``."""
+        _scatter(self.state.reshape(-1, 4), index, density, plastic, max_stress, now_s)
 
     # --- lazy relaxation ------------------------------------------------------
-    def relax_rows(self, rows: NDArray, now_s: float, time_constant_s: float) -> None:
-        """Apply to gathered state rows the zero-stress rebound since their last update."""
-        decay = np.exp((rows[:, LAST_UPDATE] - now_s) / time_constant_s)
-        plastic = rows[:, PLASTIC]
-        rows[:, DENSITY] = plastic + (rows[:, DENSITY] - plastic) * decay
-        rows[:, LAST_UPDATE] = now_s
-
     def relax_all(self, now_s: float, time_constant_s: float) -> None:
         """Bring every allocated element up to ``now_s`` (before reading or saving)."""
         n = self.n_tiles
         if n == 0:
             return
-        self.relax_rows(self.state[:n].reshape(-1, 4), now_s, time_constant_s)
+        _relax_rows(self.state[:n].reshape(-1, 4), now_s, time_constant_s)
 
     # --- derived quantities ---------------------------------------------------
     def compression_m(self, thickness_m: NDArray, density: NDArray) -> NDArray:
