@@ -247,7 +247,7 @@ class StepResult:
         return np.array([getattr(self, f) for f in VEHICLE_FIELDS], dtype=np.float64)
 
 
-_PAD_QUANTUM = 64
+_PAD_QUANTUM = 16
 
 #: The fields of one stencil entry, and their types: its cell offset and layer, and the
 #: constants of that layer.
