@@ -39,6 +39,7 @@ __all__ = [
     "wheel_wrench_msg",
     "wheel_snapshot_msg",
     "vehicle_totals_msg",
+    "soil_map_columns",
     "soil_map_msg",
     "SoilMapJob",
 ]
@@ -435,6 +436,23 @@ def vehicle_totals_msg(types: MessageTypes, time_s: float, vehicle_row: np.ndarr
     return _multiarray(types, (("field=" + ",".join(VEHICLE_FIELDS), len(VEHICLE_FIELDS)),), data, 1)
 
 
+def soil_map_columns(columns: dict[str, np.ndarray], centre_xy: tuple[float, float],
+                     radius_m: float) -> dict[str, np.ndarray]:
+    """
+    The columns a soil map shows: within ``radius_m`` of ``centre_xy`` with a rut of at
+    least 0.1 mm; ``x_m``, ``y_m``, ``rut_depth_m`` and ``top_density_kg_m3``.
+
+    Takes the columns of :meth:`SoilGrid.columns`, or its own output (it is idempotent).
+    """
+    dx = columns["x_m"] - centre_xy[0]
+    dy = columns["y_m"] - centre_xy[1]
+    keep = (dx * dx + dy * dy <= radius_m * radius_m) & (columns["rut_depth_m"] >= 1e-4)
+    top = (columns["top_density_kg_m3"] if "top_density_kg_m3" in columns
+           else columns["density_kg_m3"][:, 0])
+    return {"x_m": columns["x_m"][keep], "y_m": columns["y_m"][keep],
+            "rut_depth_m": columns["rut_depth_m"][keep], "top_density_kg_m3": top[keep]}
+
+
 def soil_map_msg(types: MessageTypes, columns: dict[str, np.ndarray], stamp_s: float,
                  frame_id: str, centre_xy: tuple[float, float], radius_m: float,
                  origin_xy: tuple[float, float] = (0.0, 0.0)) -> Any:
@@ -446,17 +464,15 @@ def soil_map_msg(types: MessageTypes, columns: dict[str, np.ndarray], stamp_s: f
     density (g/cm^3 of the top layer). Only columns with a rut of at least
     0.1 mm are sent.
     """
-    dx = columns["x_m"] - centre_xy[0]
-    dy = columns["y_m"] - centre_xy[1]
-    keep = (dx * dx + dy * dy <= radius_m * radius_m) & (columns["rut_depth_m"] >= 1e-4)
-    rut = columns["rut_depth_m"][keep]
-    points = np.zeros(int(keep.sum()), dtype=[("x", "<f4"), ("y", "<f4"), ("z", "<f4"),
-                                               ("rut_depth", "<f4"), ("density", "<f4")])
-    points["x"] = columns["x_m"][keep] - origin_xy[0]
-    points["y"] = columns["y_m"][keep] - origin_xy[1]
+    shown = soil_map_columns(columns, centre_xy, radius_m)
+    rut = shown["rut_depth_m"]
+    points = np.zeros(len(rut), dtype=[("x", "<f4"), ("y", "<f4"), ("z", "<f4"),
+                                       ("rut_depth", "<f4"), ("density", "<f4")])
+    points["x"] = shown["x_m"] - origin_xy[0]
+    points["y"] = shown["y_m"] - origin_xy[1]
     points["z"] = -rut
     points["rut_depth"] = rut
-    points["density"] = columns["density_kg_m3"][keep, 0] / 1000.0
+    points["density"] = shown["top_density_kg_m3"] / 1000.0
     float32 = 7
     fields = [types.PointField(name=name, offset=4 * i, datatype=float32, count=1)
               for i, name in enumerate(points.dtype.names)]
@@ -508,13 +524,14 @@ class SoilMapJob:
             self.done = True
             return None
         stop = len(self._tiles) if max_tiles is None else min(len(self._tiles), self._next + max_tiles)
-        self._parts.append(self._grid.columns(tiles=self._tiles[self._next:stop]))
+        stamp_s, frame_id, centre_xy, radius_m = self._args
+        self._parts.append(soil_map_columns(self._grid.columns(tiles=self._tiles[self._next:stop]),
+                                            centre_xy, radius_m))
         self._next = stop
         if stop < len(self._tiles):
             return None
         self.done = True
         columns = {key: np.concatenate([part[key] for part in self._parts]) for key in self._parts[0]}
-        stamp_s, frame_id, centre_xy, radius_m = self._args
         return soil_map_msg(types, columns, stamp_s, frame_id, centre_xy, radius_m)
 
 

@@ -78,8 +78,8 @@ _RCLError = _rclpy_impl.RCLError
 _LATE_FACTOR = 1.5
 # Repeated warnings of one kind are logged at most this often [s].
 _LOG_THROTTLE_S = 5.0
-# Tiles of the soil map read per tick (about 0.1 ms each), see interfaces.SoilMapJob.
-_MAP_TILES_PER_TICK = 8
+# Tiles of the soil map read per tick (0.05-0.15 ms each), see interfaces.SoilMapJob.
+_MAP_TILES_PER_TICK = 4
 
 #: rclpy message classes for the builders of :mod:`terrain_soil.interfaces`.
 MESSAGE_TYPES = interfaces.MessageTypes(
