@@ -818,6 +818,7 @@ class BackgroundBagWriter:
         child_conn.close()
 
     def _expect(self, word: str) -> None:
+        """Wait for the child's reply; anything but ``word`` is its error."""
         try:
             reply = self._conn.recv()
         except (EOFError, OSError):
@@ -830,8 +831,8 @@ class BackgroundBagWriter:
         try:
             self._conn.send(item)
         except (BrokenPipeError, OSError):
-            # The child stopped: its reason is waiting in the pipe.
-            self._expect("never")
+            # The child stopped on an error: its reason is waiting in the pipe.
+            self._expect("closed")
 
     def _flush(self) -> None:
         k = self._pending
@@ -1150,7 +1151,10 @@ def evaluate_bag(bag: str | Path, params: TerrainParams, out_dir: str | Path, *,
     model = TerrainModel(params)
     tracker = InputTracker(params, max_speed_m_s=params["max_plausible_speed_m_s"])
     log = ResultLog(params.wheel_names)
-    writer = BackgroundBagWriter(out / OUTPUT_BAG_NAME, params)
+    # The output bag is written in a forked child where the platform can fork.
+    writer_class = (BackgroundBagWriter if "fork" in multiprocessing.get_all_start_methods()
+                    else OutputBagWriter)
+    writer = writer_class(out / OUTPUT_BAG_NAME, params)
     # Output dividers and the tick counter as in the node: wrenches and map on every n-th tick.
     wrench_every = interfaces.output_divider(rate, params["wrench_rate_hz"])
     n_wheels = len(params.wheel_names)

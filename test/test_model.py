@@ -278,3 +278,77 @@ def test_froehlich_concentration_factor_sinks_deeper():
                           seconds=0.5)[-1]
     # A higher factor concentrates the stress under the load: more compaction below it.
     assert soft.sinkage_m[0] > base.sinkage_m[0]
+
+
+# --- the compiled bookkeeping ------------------------------------------------------------------
+def test_stencil_holds_every_cell_in_reach():
+    """Any patch centre in the centre cell and any heading in the bin: every cell whose centre
+    lies within reach_depth_ratio x depth of the patch rectangle is in the stencil."""
+    model = TerrainModel()
+    grid = model.grid
+    reach = model.params["grid.reach_depth_ratio"]
+    half_b = 0.5 * model.params["vehicle.tire_width_m"]
+    rng = np.random.default_rng(3)
+    bin_rad = math.radians(5.0)
+    for heading_bin, length_bin in [(0, 30), (7, 33), (20, 40), (35, 28)]:
+        st = model._stencil(heading_bin, length_bin)
+        valid = st.fields["valid"] > 0
+        have = set(zip(st.fields["layer"][valid].tolist(), st.fields["dx"][valid].tolist(),
+                       st.fields["dy"][valid].tolist()))
+        half_l = 0.5 * length_bin * 0.02
+        for _ in range(20):
+            heading = (heading_bin + rng.uniform()) * bin_rad
+            c, s = math.cos(heading), math.sin(heading)
+            for k, (depth, cell) in enumerate(zip(grid.layer_depth_m, grid.layer_cell_m)):
+                # Patch centre anywhere in its cell of this layer, relative to that cell's centre.
+                px, py = rng.uniform(-0.5, 0.5, 2) * cell
+                m = int(math.ceil((half_l + half_b + reach * depth) / cell)) + 2
+                gx, gy = np.meshgrid(np.arange(-m, m + 1), np.arange(-m, m + 1))
+                ex, ey = gx.ravel() * cell - px, gy.ravel() * cell - py
+                xi, eta = c * ex + s * ey, -s * ex + c * ey
+                dist = np.hypot(np.maximum(np.abs(xi) - half_l, 0.0),
+                                np.maximum(np.abs(eta) - half_b, 0.0))
+                inside = dist <= reach * depth
+                need = set(zip([k] * int(inside.sum()), gx.ravel()[inside].tolist(),
+                               gy.ravel()[inside].tolist()))
+                assert need <= have, (heading_bin, length_bin, k, sorted(need - have)[:5])
+
+
+def test_stencil_elements_are_distinct_and_shared_where_stencils_overlap():
+    """Entries of one (layer, anchor cell) get one element, different ones different elements,
+    also across tiles and where two wheels' stencils overlap."""
+    model = TerrainModel()
+    grid = model.grid
+    st = model._stencil_set(np.array([3, 3]), np.array([30, 31]))
+    # Two patches 0.3 m apart, across a tile corner far from the origin.
+    tile = grid.tile_cells
+    ccx = np.array([250_000 * tile - 3, 250_000 * tile + 3], dtype=np.int64)
+    ccy = np.array([-10 * tile + 1, -10 * tile - 2], dtype=np.int64)
+    u_elem, first, inverse = grid.stencil_elements(ccx, ccy, st.level, st.dx, st.dy, st.layer,
+                                                   st.half_extent_cells)
+    assert len(np.unique(u_elem)) == len(u_elem)
+    assert np.array_equal(inverse[first], np.arange(len(u_elem)))
+    anchor_x = ((ccx[:, None] >> st.level) + st.dx) << st.level
+    anchor_y = ((ccy[:, None] >> st.level) + st.dy) << st.level
+    keys = list(zip(st.layer.ravel().tolist(), anchor_x.ravel().tolist(), anchor_y.ravel().tolist()))
+    element_of = {}
+    for key, e in zip(keys, u_elem[inverse].tolist()):
+        assert element_of.setdefault(key, e) == e
+    assert len(set(element_of.values())) == len(element_of) == len(u_elem)
+    # The overlap is real: some elements are shared by both patches.
+    per_wheel = inverse.reshape(2, -1)
+    assert len(np.intersect1d(per_wheel[0], per_wheel[1])) > 0
+
+
+def test_stencil_rows_replaced_in_place_equal_a_fresh_set():
+    model = TerrainModel()
+    # A turn and sinkage changes move every wheel through heading and length bins.
+    drive_straight(model, seconds=1.5, dt_s=0.01, yaw_rate_rad_s=0.6)
+    stack = model._stack
+    fresh = type(stack)([model._stencil(h, k) for h, k in model._stack_keys], model.grid,
+                        stack.capacity)
+    for name in ("dx", "dy", "layer", "level", "depth_m", "offset_x_m", "offset_y_m", "valid",
+                 "inv_cell_m", "near", "thickness_m", "volume_factor", "owner_layer",
+                 "half_extent_cells", "near_patch"):
+        assert np.array_equal(getattr(stack, name), getattr(fresh, name)), name
+    assert model._stack_version > 1
