@@ -1184,7 +1184,7 @@ def evaluate_bag(bag: str | Path, params: TerrainParams, out_dir: str | Path, *,
             writer.write_step(now_ns, result, wrench_wheels=interfaces.wrench_wheels(
                 k - 1, n_wheels, wrench_every))
             if pose is not None and (k - 1) % map_every == 0:
-                job = interfaces.SoilMapJob(model.grid, (pose[0], pose[1]), params["map_radius_m"],
+                job = interfaces.SoilMapJob(model, (pose[0], pose[1]), params["map_radius_m"],
                                             now_ns * 1e-9, writer.world_frame)
                 writer.write_map(now_ns, job.advance(writer.types))
             bar.update(k)

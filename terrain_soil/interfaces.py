@@ -485,17 +485,18 @@ def soil_map_msg(types: MessageTypes, columns: dict[str, np.ndarray], stamp_s: f
 
 class SoilMapJob:
     """
-    A soil map (:func:`soil_map_msg`) read from the grid a few tiles at a time.
+    A soil map (:func:`soil_map_msg`) read from the model's soil a few tiles at a time.
 
     Reading the columns near the vehicle takes milliseconds, longer than a tick
     of a fast loop; the node spreads it over several ticks with
-    :meth:`advance`, the bag tool reads everything at once. A soil reset or load
-    while the job runs abandons it.
+    :meth:`advance`, the bag tool reads everything at once. Densities are read
+    relaxed to the model time (the rebound of soil the wheels have left). A soil
+    reset or load while the job runs abandons it.
 
     Parameters
     ----------
-    grid : SoilGrid
-        The soil to map.
+    model : TerrainModel
+        The model whose soil to map.
     centre_xy : tuple of float
         Centre of the map, world frame [m].
     radius_m : float
@@ -506,11 +507,11 @@ class SoilMapJob:
         Frame of the points (the world frame).
     """
 
-    def __init__(self, grid: Any, centre_xy: tuple[float, float], radius_m: float, stamp_s: float,
-                 frame_id: str) -> None:
-        self._grid = grid
-        self._generation = grid.generation
-        self._tiles = grid.tiles_near(centre_xy, radius_m)
+    def __init__(self, model: TerrainModel, centre_xy: tuple[float, float], radius_m: float,
+                 stamp_s: float, frame_id: str) -> None:
+        self._model = model
+        self._generation = model.grid.generation
+        self._tiles = model.grid.tiles_near(centre_xy, radius_m)
         self._next = 0
         self._parts: list[dict[str, np.ndarray]] = []
         self._args = (stamp_s, frame_id, centre_xy, radius_m)
@@ -520,13 +521,15 @@ class SoilMapJob:
         """Read up to ``max_tiles`` more tiles (all when None); the message once all are read."""
         if self.done:
             return None
-        if self._grid.generation != self._generation:
+        model = self._model
+        if model.grid.generation != self._generation:
             self.done = True
             return None
         stop = len(self._tiles) if max_tiles is None else min(len(self._tiles), self._next + max_tiles)
         stamp_s, frame_id, centre_xy, radius_m = self._args
-        self._parts.append(soil_map_columns(self._grid.columns(tiles=self._tiles[self._next:stop]),
-                                            centre_xy, radius_m))
+        columns = model.grid.columns(tiles=self._tiles[self._next:stop], now_s=model.time_s,
+                                     time_constant_s=model.params["soil.time_constant_s"])
+        self._parts.append(soil_map_columns(columns, centre_xy, radius_m))
         self._next = stop
         if stop < len(self._tiles):
             return None

@@ -650,7 +650,7 @@ class TerrainSoilNode(Node):
             pose = self._tracker.vehicle_pose()
             if pose is not None:
                 self._map_job = interfaces.SoilMapJob(
-                    self._model.grid, (pose[0], pose[1]), self._values["map_radius_m"], now_s,
+                    self._model, (pose[0], pose[1]), self._values["map_radius_m"], now_s,
                     self._world_frame)
         if self._map_job is not None:
             # A few tiles per tick, so that the map does not stall a fast loop.

@@ -126,6 +126,31 @@ def _scatter(rows, index, density, plastic, max_stress, now_s):  # pragma: no co
         row[3] = now_s
 
 
+@numba.njit("void(float64[:, :, :, ::1], int64[::1], int64[::1], int64, float64, float64, boolean, "
+            "float64[:, ::1])", cache=True, nogil=True)
+def _column_densities(state, slots, layer_level, shift, now_s, time_constant_s, relax,
+                      out):  # pragma: no cover - compiled
+    """Density of every column of the tiles ``slots`` (2**shift columns a side), layer by
+    layer: (layers, columns), a coarse layer's at its cell's anchor column; relaxed to
+    ``now_s`` when ``relax``."""
+    side = 1 << shift
+    cells = side * side
+    for i in range(slots.shape[0]):
+        slot = slots[i]
+        base = i * cells
+        for k in range(layer_level.shape[0]):
+            mask = ~((1 << layer_level[k]) - 1)
+            for cy in range(side):
+                anchor_row = (cy & mask) << shift
+                for cx in range(side):
+                    e = anchor_row + (cx & mask)
+                    density = state[slot, k, e, 0]
+                    if relax:
+                        density = _relaxed_density(density, state[slot, k, e, 1], state[slot, k, e, 3],
+                                                   now_s, time_constant_s)
+                    out[k, base + (cy << shift) + cx] = density
+
+
 @numba.njit("void(float64[:, :], float64, float64)", cache=True, nogil=True)
 def _relax_rows(rows, now_s, time_constant_s):  # pragma: no cover - compiled
     for i in range(rows.shape[0]):
@@ -379,7 +404,8 @@ class SoilGrid:
         return np.flatnonzero(gap_x * gap_x + gap_y * gap_y <= radius_m * radius_m)
 
     def columns(self, *, centre_xy_m: tuple[float, float] | None = None,
-                radius_m: float | None = None, tiles: NDArray | None = None) -> dict[str, NDArray]:
+                radius_m: float | None = None, tiles: NDArray | None = None,
+                now_s: float | None = None, time_constant_s: float | None = None) -> dict[str, NDArray]:
         """
         The allocated columns: centre position, rut depth and layer densities.
 
@@ -390,6 +416,10 @@ class SoilGrid:
             map near the vehicle need not visit the whole drive) [m].
         tiles : numpy.ndarray, optional
             Only these tile slots (from :meth:`tiles_near`); overrides the above.
+        now_s, time_constant_s : float, optional
+            Read the densities relaxed to ``now_s`` (the lazy rebound of elements
+            the wheels left, see the module docstring) without changing the state;
+            as stored when omitted [s].
 
         Returns
         -------
@@ -417,13 +447,12 @@ class SoilGrid:
         # Layer by layer, each column reads its layer's element (a coarse layer's at the
         # cell's anchor column); (layers, columns) so that every pass is contiguous.
         dens = np.empty((self.n_layers, n * self.cells_per_tile))
+        relax = now_s is not None and time_constant_s is not None
+        _column_densities(self.state, slots, self.layer_level, self._tile_shift,
+                          float(now_s) if relax else 0.0,
+                          float(time_constant_s) if relax else 1.0, relax, dens)
         rut = np.zeros(n * self.cells_per_tile)
-        lx, ly = local % t, local // t
-        for k, level in enumerate(self.layer_level):
-            mask = ~((1 << int(level)) - 1)
-            anchor = (ly & mask) * t + (lx & mask)
-            layer = self.density[slots, k, :]
-            dens[k] = (layer if level == 0 else layer[:, anchor]).reshape(-1)
+        for k in range(self.n_layers):
             rut += self.compression_m(self.layer_thickness_m[k], dens[k])
         return {
             "x_m": (cx + 0.5) * self.resolution_m,

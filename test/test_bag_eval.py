@@ -200,7 +200,7 @@ def _write_clean_outputs(writer, clean: dict, params: TerrainParams) -> None:
                           wrench_wheels=interfaces.wrench_wheels(k, n, 2))
         if k == 10:
             model = TerrainModel(params)
-            job = interfaces.SoilMapJob(model.grid, (0.0, 0.0), 3.0, 0.011, "odom")
+            job = interfaces.SoilMapJob(model, (0.0, 0.0), 3.0, 0.011, "odom")
             writer.write_map(1_000_000 * (k + 1), job.advance(writer.types))
     writer.close()
 
@@ -259,14 +259,14 @@ def test_soil_map_job_in_chunks_equals_one_read(params: TerrainParams) -> None:
                                                    yaw_rate_rad_s=s.yaw_rate_rad_s, spin_rad_s=spin))
     types = bag_eval.message_types(bag_eval.jazzy_typestore())
     centre = (samples[39].x_m, samples[39].y_m)
-    whole = interfaces.SoilMapJob(model.grid, centre, 4.0, 1.0, "odom").advance(types)
-    job = interfaces.SoilMapJob(model.grid, centre, 4.0, 1.0, "odom")
+    whole = interfaces.SoilMapJob(model, centre, 4.0, 1.0, "odom").advance(types)
+    job = interfaces.SoilMapJob(model, centre, 4.0, 1.0, "odom")
     parts = [job.advance(types, 2) for _ in range(100) if not job.done]
     assert all(p is None for p in parts[:-1]) and len(parts) > 2
     assert whole.width > 0 and parts[-1].width == whole.width
     assert bytes(parts[-1].data) == bytes(whole.data)
     # A soil reset while the job runs abandons it.
-    job = interfaces.SoilMapJob(model.grid, centre, 4.0, 1.0, "odom")
+    job = interfaces.SoilMapJob(model, centre, 4.0, 1.0, "odom")
     assert job.advance(types, 1) is None
     model.reset()
     assert job.advance(types) is None and job.done

@@ -352,3 +352,19 @@ def test_stencil_rows_replaced_in_place_equal_a_fresh_set():
                  "half_extent_cells", "near_patch"):
         assert np.array_equal(getattr(stack, name), getattr(fresh, name)), name
     assert model._stack_version > 1
+
+
+def test_columns_read_relaxed_without_changing_the_state():
+    model = TerrainModel()
+    drive_straight(model, seconds=0.5, dt_s=0.01)
+    grid = model.grid
+    state = grid.state[:grid.n_tiles].copy()
+    now_s, tau_s = model.time_s + 0.4, model.params["soil.time_constant_s"]
+    relaxed = grid.columns(now_s=now_s, time_constant_s=tau_s)
+    assert np.array_equal(grid.state[:grid.n_tiles], state)
+    raw = grid.columns()
+    grid.relax_all(now_s, tau_s)
+    assert_allclose(relaxed["rut_depth_m"], grid.columns()["rut_depth_m"], rtol=1e-12, atol=1e-15)
+    assert_allclose(relaxed["density_kg_m3"], grid.columns()["density_kg_m3"], rtol=1e-12)
+    # The soil under the last patches rebounds: as stored, those ruts were deeper.
+    assert np.max(raw["rut_depth_m"] - relaxed["rut_depth_m"]) > 1e-5
