@@ -1230,8 +1230,7 @@ def evaluate_bag(bag: str | Path, params: TerrainParams, out_dir: str | Path, *,
 
 def final_rut_columns(model: TerrainModel) -> dict[str, NDArray]:
     """The soil columns at the end of a run, relaxed to the model time."""
-    model.grid.relax_all(model.time_s, model.params["soil.time_constant_s"])
-    return model.grid.columns()
+    return model.grid.columns(now_s=model.time_s, time_constant_s=model.params["soil.time_constant_s"])
 
 
 def write_outputs(out_dir: Path, log: ResultLog, summary: dict[str, Any], model: TerrainModel | None,

@@ -243,8 +243,13 @@ class StepResult:
         return table
 
     def vehicle_row(self) -> NDArray:
-        """Vehicle outputs as a float64 array in :data:`VEHICLE_FIELDS` order."""
-        return np.array([getattr(self, f) for f in VEHICLE_FIELDS], dtype=np.float64)
+        """Vehicle outputs as a float64 array in :data:`VEHICLE_FIELDS` order (read-only)."""
+        row = self.extras.get("_vehicle_row")
+        if row is None:
+            row = np.array([getattr(self, f) for f in VEHICLE_FIELDS], dtype=np.float64)
+            row.flags.writeable = False
+            self.extras["_vehicle_row"] = row
+        return row
 
 
 _PAD_QUANTUM = 16
@@ -716,10 +721,10 @@ class TerrainModel:
         mean_yaw = float(yaw_rate.sum()) / n
         mean_speed = float(speed.sum()) / n
         radius = mean_speed / abs(mean_yaw) if abs(mean_yaw) > 1e-9 else math.inf
-        reserve = float((capacity / load).min())
         vmax = self._vehicle_max_speed
         if math.isfinite(radius):
-            vmax = min(vmax, math.sqrt(physics.STANDARD_GRAVITY_M_S2 * radius * reserve))
+            # The wheel with the least lateral reserve slides out first.
+            vmax = min(vmax, float(physics.max_turning_speed_m_s(radius, capacity, load).min()))
         return StepResult(
             time_s=t1,
             wheel_names=self.wheel_names,

@@ -268,11 +268,6 @@ class SoilGrid:
         return self.state[..., LAST_UPDATE]
 
     @property
-    def rows(self) -> NDArray:
-        """The state as (elements, 4) rows, indexed by :meth:`element_index`."""
-        return self.state.reshape(-1, 4)
-
-    @property
     def n_tiles(self) -> int:
         """Number of allocated tiles."""
         return len(self._tile_keys)
