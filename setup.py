@@ -35,11 +35,11 @@ setup(
     tests_require=["pytest"],
     entry_points={
         "console_scripts": [
-            "terrain_soil_node = terrain_soil.node:main",
-            "terrain_soil_demo_vehicle = terrain_soil.demo_vehicle:main",
-            "terrain-soil-eval = terrain_soil.bag_eval:main",
-            "terrain-soil-paper = terrain_soil.paper:main",
-            "terrain-soil-demo = terrain_soil.demo:main",
+            "terrain_soil_node = terrain_soil.ros.node:main",
+            "terrain_soil_demo_vehicle = terrain_soil.demo.vehicle:main",
+            "terrain-soil-eval = terrain_soil.bag.evaluate:main",
+            "terrain-soil-paper = terrain_soil.paper.reproduction:main",
+            "terrain-soil-demo = terrain_soil.demo.run:main",
         ],
     },
 )

@@ -20,7 +20,7 @@ import time
 import numpy as np
 
 from terrain_soil import physics
-from terrain_soil.model import TerrainModel, wheel_states_from_vehicle
+from terrain_soil.core.model import TerrainModel, wheel_states_from_vehicle
 
 SPEED_M_S = 3.0
 RADIUS_M = 30.0

@@ -20,7 +20,7 @@ and ``grid 0.05 m`` (the default grid). Usage::
     .venv/bin/python benchmarks/node_rate.py --rates 500 --duration-s 10 \\
         --configs "grid 0.1 m" --params model.cerruti:=false
 
-All DDS traffic stays on loopback, in a domain of this process (terrain_soil.ros_env).
+All DDS traffic stays on loopback, in a domain of this process (terrain_soil.ros.env).
 """
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from terrain_soil.ros_env import reserve_domain_id, set_loopback_env
+from terrain_soil.ros.env import reserve_domain_id, set_loopback_env
 
 # Before rclpy loads: the RMW reads these when the context starts.
 set_loopback_env(reserve_domain_id())
@@ -49,9 +49,9 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data  # 
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
-from terrain_soil import interfaces  # noqa: E402
-from terrain_soil.model import WHEEL_FIELDS  # noqa: E402
-from terrain_soil.params import TerrainParams  # noqa: E402
+from terrain_soil.bridge.topics import load_topic_config
+from terrain_soil.core.model import WHEEL_FIELDS  # noqa: E402
+from terrain_soil.core.params import TerrainParams  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 NODE_EXECUTABLE = Path(sys.executable).parent / "terrain_soil_node"
@@ -101,7 +101,7 @@ class Bench:
     """Feeds the node the circle drive and times its snapshots, in this process."""
 
     def __init__(self, node: rclpy.node.Node, params: TerrainParams, inputs: bool) -> None:
-        topics = interfaces.load_topic_config()
+        topics = load_topic_config()
         self.node = node
         self.params = params
         self.inputs = inputs

@@ -2,7 +2,7 @@
 # Ethan Allen Firing Range terrain code (paper Table 2). A ROS 2 parameters file:
 #   terrain_soil_node --ros-args --params-file config/stryker_cl.yaml
 # Values not in the paper carry their source or calibration in their comment.
-# Generated from the schema: python -m terrain_soil.params --yaml > config/stryker_cl.yaml
+# Generated from the schema: python -m terrain_soil.core.params --yaml > config/stryker_cl.yaml
 terrain_soil:
   ros__parameters:
     # Rate of the model step and of the all-wheel outputs [Hz]

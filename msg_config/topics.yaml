@@ -1,5 +1,5 @@
 # Topics, message types, QoS and frames of terrain_soil. Read by the node, the
-# bag evaluator and the demo vehicle (terrain_soil.interfaces.load_topic_config).
+# bag evaluator and the demo vehicle (terrain_soil.bridge.load_topic_config).
 inputs:
   joint_states: {topic: /joint_states, type: sensor_msgs/msg/JointState, qos: sensor}
   odometry: {topic: /odom, type: nav_msgs/msg/Odometry, qos: sensor}

@@ -17,8 +17,8 @@ from typing import Any
 
 import pytest
 
-from terrain_soil.params import TerrainParams, default_values, params_yaml
-from terrain_soil.ros_env import reserve_domain_id, set_loopback_env
+from terrain_soil.core.params import TerrainParams, default_values, params_yaml
+from terrain_soil.ros.env import reserve_domain_id, set_loopback_env
 
 #: ROS domain of this test process (distinct per process, see ros_env.reserve_domain_id).
 ROS_DOMAIN_ID = reserve_domain_id()

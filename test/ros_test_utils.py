@@ -31,9 +31,9 @@ from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import Float64MultiArray, String
 
 from scripted_stryker import CircleDrive, drive_messages, odometry_msg
-from terrain_soil import interfaces
-from terrain_soil.model import VEHICLE_FIELDS, WHEEL_FIELDS
-from terrain_soil.params import TerrainParams
+from terrain_soil.bridge.topics import load_topic_config
+from terrain_soil.core.model import VEHICLE_FIELDS, WHEEL_FIELDS
+from terrain_soil.core.params import TerrainParams
 
 REPO = Path(__file__).resolve().parents[1]
 #: The console script of the pip (editable) install, next to the test interpreter.
@@ -108,7 +108,7 @@ class OutputCollector:
     """Subscribes to every output of the node on ``node`` and keeps them in :attr:`out`."""
 
     def __init__(self, node: Node, wheel_names: Sequence[str]) -> None:
-        config = interfaces.load_topic_config()["outputs"]
+        config = load_topic_config()["outputs"]
         reliable = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -241,7 +241,7 @@ class Vehicle:
 
     def __init__(self, node: Node, params: TerrainParams, drive: CircleDrive | None = None,
                  pose_topic: str = "", pose_offset_xy: tuple[float, float] = (0.0, 0.0)) -> None:
-        inputs = interfaces.load_topic_config()["inputs"]
+        inputs = load_topic_config()["inputs"]
         self.node = node
         self.params = params
         self.drive = drive or CircleDrive()

@@ -10,7 +10,7 @@ separate process that drives the node across a process boundary::
 
 It publishes on the input topics of ``msg_config/topics.yaml``, stamped with its
 node clock, and starts its clock (t = 0) once the node's subscriptions match.
-Set the loopback environment first (``terrain_soil.ros_env``); tests pass theirs.
+Set the loopback environment first (``terrain_soil.ros.env``); tests pass theirs.
 """
 
 from __future__ import annotations
@@ -30,9 +30,10 @@ from numpy.typing import NDArray
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 
-from terrain_soil import interfaces
-from terrain_soil.model import StepResult, TerrainModel, WheelStates, wheel_states_from_vehicle
-from terrain_soil.params import TerrainParams
+from terrain_soil.bridge.messages import s_to_stamp
+from terrain_soil.bridge.topics import load_topic_config
+from terrain_soil.core.model import StepResult, TerrainModel, WheelStates, wheel_states_from_vehicle
+from terrain_soil.core.params import TerrainParams
 
 
 @dataclass(frozen=True)
@@ -98,7 +99,7 @@ def reference_run(params: TerrainParams, drive: CircleDrive, duration_s: float,
 
 # --- messages ----------------------------------------------------------------------------
 def _stamp(time_s: float) -> Time:
-    sec, nanosec = interfaces.s_to_stamp(time_s)
+    sec, nanosec = s_to_stamp(time_s)
     return Time(sec=sec, nanosec=nanosec)
 
 
@@ -154,7 +155,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     params = (TerrainParams.from_yaml(args.params_file) if args.params_file
               else TerrainParams.from_mapping())
     drive = CircleDrive(speed_m_s=args.speed_m_s, radius_m=args.radius_m, slip=args.slip)
-    topics = interfaces.load_topic_config()["inputs"]
+    topics = load_topic_config()["inputs"]
     rclpy.init(args=["scripted_stryker"])
     node = rclpy.create_node("scripted_stryker")
     joints = node.create_publisher(JointState, topics["joint_states"]["topic"], qos_profile_sensor_data)

@@ -18,11 +18,13 @@ import yaml
 from numpy.testing import assert_allclose
 from rosbags.rosbag2 import StoragePlugin, Writer
 
-from terrain_soil import bag_eval, interfaces
-from terrain_soil.bag_eval import CSV_COLUMNS, main, write_input_bag
-from terrain_soil.model import WHEEL_FIELDS, TerrainModel, wheel_states_from_vehicle
-from terrain_soil.params import TerrainParams
-from terrain_soil.scenarios import get_scenario, run_scenario
+from terrain_soil.bag.evaluate import BackgroundBagWriter, OutputBagWriter, _Progress, bag_topics, evaluate_bag, iter_messages, jazzy_typestore, log_from_output_messages, message_types, read_output_bag
+from terrain_soil.bridge.loop import wrench_wheels
+from terrain_soil.bridge.soil_map import SoilMapJob
+from terrain_soil.bag.evaluate import CSV_COLUMNS, main, write_input_bag
+from terrain_soil.core.model import WHEEL_FIELDS, TerrainModel, wheel_states_from_vehicle
+from terrain_soil.core.params import TerrainParams
+from terrain_soil.demo.scenarios import get_scenario, run_scenario
 
 REAL_BAG = Path(__file__).resolve().parents[2] / "shared" / "data" / "bags" / "gazebo_skid4_joint_states"
 SKID4_PARAMS = Path(__file__).resolve().parent / "data" / "skid4.yaml"
@@ -73,7 +75,7 @@ def clean(tmp_path_factory: pytest.TempPathFactory, params: TerrainParams, param
     """The clean MCAP bag and its evaluation (with plots)."""
     tmp = tmp_path_factory.mktemp("clean")
     bag = _write(tmp, "bag", params)
-    result = bag_eval.evaluate_bag(bag, params, tmp / "out")
+    result = evaluate_bag(bag, params, tmp / "out")
     return {"bag": bag, "out": tmp / "out", "summary": result.summary, "result": result}
 
 
@@ -126,7 +128,7 @@ def test_wheels_csv_layout(clean: dict, params: TerrainParams) -> None:
 
 
 def test_output_bag_has_node_topics_and_layout(clean: dict, params: TerrainParams) -> None:
-    messages = bag_eval.read_output_bag(clean["out"] / "outputs")
+    messages = read_output_bag(clean["out"] / "outputs")
     steps = clean["summary"]["steps"]
     assert len(messages["/terrain_soil/wheels/snapshot"]) == steps
     assert len(messages["/terrain_soil/vehicle"]) == steps
@@ -137,7 +139,7 @@ def test_output_bag_has_node_topics_and_layout(clean: dict, params: TerrainParam
     assert layout["wheel_snapshot"]["wheels"] == params.wheel_names
     assert len(messages["/terrain_soil/soil_map"]) >= 1
     # The snapshots decode back to exactly the rows of the CSV.
-    log = bag_eval.log_from_output_messages(params.wheel_names, messages["/terrain_soil/wheels/snapshot"],
+    log = log_from_output_messages(params.wheel_names, messages["/terrain_soil/wheels/snapshot"],
                                             messages["/terrain_soil/vehicle"])
     assert_allclose(log.arrays()["table"], clean["result"].log.arrays()["table"], rtol=0, atol=0)
     meta = yaml.safe_load((clean["out"] / "outputs" / "metadata.yaml").read_text())
@@ -197,23 +199,23 @@ def _write_clean_outputs(writer, clean: dict, params: TerrainParams) -> None:
     for k, (model_t, table, vehicle) in enumerate(zip(arrays["model_time_s"], arrays["table"],
                                                       arrays["vehicle"])):
         writer.write_rows(1_000_000 * (k + 1), model_t, table, vehicle,
-                          wrench_wheels=interfaces.wrench_wheels(k, n, 2))
+                          wrench_wheels=wrench_wheels(k, n, 2))
         if k == 10:
             model = TerrainModel(params)
-            job = interfaces.SoilMapJob(model, (0.0, 0.0), 3.0, 0.011, "odom")
+            job = SoilMapJob(model, (0.0, 0.0), 3.0, 0.011, "odom")
             writer.write_map(1_000_000 * (k + 1), job.advance(writer.types))
     writer.close()
 
 
 def test_background_writer_writes_the_synchronous_bag(tmp_path: Path, clean: dict,
                                                       params: TerrainParams) -> None:
-    _write_clean_outputs(bag_eval.OutputBagWriter(tmp_path / "sync" / "bag", params), clean, params)
-    _write_clean_outputs(bag_eval.BackgroundBagWriter(tmp_path / "child" / "bag", params, batch_steps=7),
+    _write_clean_outputs(OutputBagWriter(tmp_path / "sync" / "bag", params), clean, params)
+    _write_clean_outputs(BackgroundBagWriter(tmp_path / "child" / "bag", params, batch_steps=7),
                          clean, params)
     for name in ("bag.mcap", "metadata.yaml"):
         assert (tmp_path / "sync" / "bag" / name).read_bytes() == (
             tmp_path / "child" / "bag" / name).read_bytes(), name
-    messages = bag_eval.read_output_bag(tmp_path / "child" / "bag")
+    messages = read_output_bag(tmp_path / "child" / "bag")
     steps = len(clean["result"].log)
     # Every wheel's wrench on every other step.
     for wheel in params.wheel_names:
@@ -224,7 +226,7 @@ def test_background_writer_failure_is_one_line(tmp_path: Path, clean: dict, para
                                                params_file: Path, capsys,
                                                monkeypatch: pytest.MonkeyPatch) -> None:
     calls = {"n": 0}
-    write_rows = bag_eval.OutputBagWriter.write_rows
+    write_rows = OutputBagWriter.write_rows
 
     def failing(self, *args, **kwargs):
         calls["n"] += 1
@@ -233,7 +235,7 @@ def test_background_writer_failure_is_one_line(tmp_path: Path, clean: dict, para
         return write_rows(self, *args, **kwargs)
 
     # The writer's child process is forked from this one, so it inherits the patch.
-    monkeypatch.setattr(bag_eval.OutputBagWriter, "write_rows", failing)
+    monkeypatch.setattr(OutputBagWriter, "write_rows", failing)
     line = _refused(capsys, clean["bag"], params_file, tmp_path / "out", "--no-plots")
     assert "writing the output bag" in line and "No space left on device" in line
     assert not (tmp_path / "out" / "summary.json").exists()
@@ -241,7 +243,7 @@ def test_background_writer_failure_is_one_line(tmp_path: Path, clean: dict, para
 
 def test_wrenches_are_staggered_over_the_ticks() -> None:
     for every in (1, 2, 3, 5, 8, 10):
-        ticks = [list(interfaces.wrench_wheels(t, 8, every)) for t in range(3 * every)]
+        ticks = [list(wrench_wheels(t, 8, every)) for t in range(3 * every)]
         for wheel in range(8):
             sent = [t for t, wheels in enumerate(ticks) if wheel in wheels]
             # Every wheel once in each run of ``every`` ticks, evenly spaced.
@@ -257,16 +259,16 @@ def test_soil_map_job_in_chunks_equals_one_read(params: TerrainParams) -> None:
         model.step(0.02, wheel_states_from_vehicle(params, x_m=s.x_m, y_m=s.y_m, yaw_rad=s.yaw_rad,
                                                    vx_m_s=s.vx_m_s, vy_m_s=0.0,
                                                    yaw_rate_rad_s=s.yaw_rate_rad_s, spin_rad_s=spin))
-    types = bag_eval.message_types(bag_eval.jazzy_typestore())
+    types = message_types(jazzy_typestore())
     centre = (samples[39].x_m, samples[39].y_m)
-    whole = interfaces.SoilMapJob(model, centre, 4.0, 1.0, "odom").advance(types)
-    job = interfaces.SoilMapJob(model, centre, 4.0, 1.0, "odom")
+    whole = SoilMapJob(model, centre, 4.0, 1.0, "odom").advance(types)
+    job = SoilMapJob(model, centre, 4.0, 1.0, "odom")
     parts = [job.advance(types, 2) for _ in range(100) if not job.done]
     assert all(p is None for p in parts[:-1]) and len(parts) > 2
     assert whole.width > 0 and parts[-1].width == whole.width
     assert bytes(parts[-1].data) == bytes(whole.data)
     # A soil reset while the job runs abandons it.
-    job = interfaces.SoilMapJob(model, centre, 4.0, 1.0, "odom")
+    job = SoilMapJob(model, centre, 4.0, 1.0, "odom")
     assert job.advance(types, 1) is None
     model.reset()
     assert job.advance(types) is None and job.done
@@ -383,7 +385,7 @@ def test_joint_names_unlike_the_parameters_are_refused(tmp_path: Path, params: T
 def test_progress_bar_on_a_terminal() -> None:
     master, slave = pty.openpty()
     with os.fdopen(slave, "w") as terminal:
-        bar = bag_eval._Progress(20, terminal)
+        bar = _Progress(20, terminal)
         for k in range(1, 21):
             bar.update(k)
         bar.close()
@@ -396,7 +398,7 @@ def test_progress_bar_on_a_terminal() -> None:
 
 
 def test_empty_bag_is_refused(tmp_path: Path, params: TerrainParams, params_file: Path, capsys) -> None:
-    store = bag_eval.jazzy_typestore()
+    store = jazzy_typestore()
     with Writer(tmp_path / "empty", version=9, storage_plugin=StoragePlugin.MCAP) as writer:
         writer.add_connection("/joint_states", "sensor_msgs/msg/JointState", typestore=store)
         writer.add_connection("/odom", "nav_msgs/msg/Odometry", typestore=store)
@@ -448,14 +450,14 @@ def test_real_recording_without_odometry_is_refused(tmp_path: Path, capsys) -> N
 def test_real_recording_joint_states_are_read(tmp_path: Path) -> None:
     """Its JointState stream decodes; wheel joints are found among the arm joints."""
     params = TerrainParams.from_yaml(SKID4_PARAMS)
-    from terrain_soil.interfaces import InputTracker
+    from terrain_soil.bridge.inputs import InputTracker
 
     tracker = InputTracker(params)
-    topics = bag_eval.bag_topics(REAL_BAG)
+    topics = bag_topics(REAL_BAG)
     assert topics["/joint_states"] == ("sensor_msgs/msg/JointState", 1866)
     decoded = 0
-    store = bag_eval.jazzy_typestore()
-    for _, msgtype, _, raw in bag_eval.iter_messages(REAL_BAG, ["/joint_states"]):
+    store = jazzy_typestore()
+    for _, msgtype, _, raw in iter_messages(REAL_BAG, ["/joint_states"]):
         msg = store.deserialize_cdr(raw, msgtype)
         assert tracker.add_joint_state(msg, decoded * 0.05 + 1.0) == "ok"
         decoded += 1

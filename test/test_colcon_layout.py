@@ -22,7 +22,7 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 
 from ros_test_utils import REPO, OutputCollector, fresh_context, spin_until, start_process
-from terrain_soil.params import TerrainParams
+from terrain_soil.core.params import TerrainParams
 
 COLCON = Path(sys.executable).parent / "colcon"
 LAUNCH_FILE = REPO / "launch" / "terrain_soil.launch.py"

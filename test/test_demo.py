@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from terrain_soil import bag_eval
-from terrain_soil.params import TerrainParams
-from terrain_soil.scenarios import (
+from terrain_soil.bag.evaluate import bag_topics, evaluate_bag, read_output_bag
+from terrain_soil.core.params import TerrainParams
+from terrain_soil.demo.scenarios import (
     DEFAULT_SCENARIO,
     Leg,
     Scenario,
@@ -124,10 +124,10 @@ def test_demo_vehicle_writes_scenario_bags_the_evaluator_reads(tmp_path: Path, p
                            "--duration-s", "3", "--params", str(params_file), "--write-bag", str(bag),
                            "--storage", storage], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0, proc.stderr
-    topics = bag_eval.bag_topics(bag)
+    topics = bag_topics(bag)
     assert topics == {"/joint_states": ("sensor_msgs/msg/JointState", 151),
                       "/odom": ("nav_msgs/msg/Odometry", 151)}
-    result = bag_eval.evaluate_bag(bag, params, tmp_path / "out", plots=False)
+    result = evaluate_bag(bag, params, tmp_path / "out", plots=False)
     assert result.summary["storage"] == storage
     assert result.summary["stale_steps"] == 0
     assert result.summary["energy_j"] > 0.0
@@ -166,6 +166,6 @@ def test_terrain_soil_demo_runs_end_to_end(tmp_path: Path, params_file: Path, pa
     assert summary["distance_m"] > 5.0
     assert summary["duration_s"] > 3.5
     assert summary["steps"] > 200
-    messages = bag_eval.read_output_bag(out / "outputs")
+    messages = read_output_bag(out / "outputs")
     assert len(messages["/terrain_soil/wheels/snapshot"]) == summary["steps"]
     assert len(messages["/terrain_soil/wheels/wheel_1l/wrench"]) > 200

@@ -2,7 +2,7 @@
 The same result live: a bag replayed with /clock into the running node gives the evaluator's results.
 
 The node runs as a subprocess with ``use_sim_time`` and the loopback DDS environment;
-``python -m terrain_soil.replay`` publishes the bag's JointState, Odometry and /clock and
+``python -m terrain_soil.ros.replay`` publishes the bag's JointState, Odometry and /clock and
 records the node's outputs. Stated tolerance: final energy per wheel within 2 %, final
 sinkage per wheel and vehicle energy within 1 % (measured: below 0.1 % at half real time).
 The node steps on its timer, which may fire a tick late under load, and may take an
@@ -18,9 +18,10 @@ from pathlib import Path
 
 from numpy.testing import assert_allclose
 
-from terrain_soil import bag_eval, ros_env
-from terrain_soil.params import TerrainParams
-from terrain_soil.scenarios import get_scenario, run_scenario
+from terrain_soil.bag.evaluate import evaluate_bag, log_from_output_messages, read_output_bag, summarize, write_input_bag
+from terrain_soil.ros.env import loopback_env, reserve_domain_id
+from terrain_soil.core.params import TerrainParams
+from terrain_soil.demo.scenarios import get_scenario, run_scenario
 
 BIN = Path(sys.executable).parent
 ENERGY_RTOL = 0.02
@@ -29,28 +30,28 @@ VEHICLE_ENERGY_RTOL = 0.01
 
 
 def _summary_of_output_bag(path: Path, params: TerrainParams) -> dict:
-    messages = bag_eval.read_output_bag(path)
-    log = bag_eval.log_from_output_messages(params.wheel_names, messages["/terrain_soil/wheels/snapshot"],
+    messages = read_output_bag(path)
+    log = log_from_output_messages(params.wheel_names, messages["/terrain_soil/wheels/snapshot"],
                                             messages["/terrain_soil/vehicle"])
-    return bag_eval.summarize(log, duration_s=0.0, rate_hz=params["update_rate_hz"])
+    return summarize(log, duration_s=0.0, rate_hz=params["update_rate_hz"])
 
 
 def test_node_replay_matches_evaluator(tmp_path: Path, coarse_params_file: Path,
                                       coarse_params: TerrainParams) -> None:
     params_file, params = coarse_params_file, coarse_params
-    bag = bag_eval.write_input_bag(
+    bag = write_input_bag(
         tmp_path / "in", run_scenario(get_scenario("short_turn"), params, rate_hz=50.0,
                                       duration_s=4.0, start_pose=(3.0, -2.0, 0.5)), params)
-    offline = bag_eval.evaluate_bag(bag, params, tmp_path / "eval", plots=False).summary
+    offline = evaluate_bag(bag, params, tmp_path / "eval", plots=False).summary
 
     # This process's own domain (held by a lock file while the process lives).
-    env = ros_env.loopback_env(ros_env.reserve_domain_id())
+    env = loopback_env(reserve_domain_id())
     with open(tmp_path / "node.log", "wb") as node_log:
         node = subprocess.Popen([str(BIN / "terrain_soil_node"), "--ros-args", "--params-file",
                                  str(params_file), "-p", "use_sim_time:=true"],
                                 env=env, stdout=node_log, stderr=subprocess.STDOUT)
         try:
-            replay = subprocess.run([sys.executable, "-m", "terrain_soil.replay", str(bag), "--params",
+            replay = subprocess.run([sys.executable, "-m", "terrain_soil.ros.replay", str(bag), "--params",
                                      str(params_file), "--record", str(tmp_path / "live"),
                                      "--rate-factor", "0.5"],
                                     env=env, capture_output=True, text=True, timeout=120)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from terrain_soil.model import (
+from terrain_soil.core.model import (
     MECHANISMS,
     WHEEL_FIELDS,
     ModelError,
@@ -16,8 +16,8 @@ from terrain_soil.model import (
     WheelStates,
     wheel_states_from_vehicle,
 )
-from terrain_soil.params import ParamError, TerrainParams
-from terrain_soil.soil_grid import SoilStateError
+from terrain_soil.core.params import ParamError, TerrainParams
+from terrain_soil.core.grid import SoilStateError
 
 ROLLING_SLIP = 1.05
 

@@ -30,10 +30,11 @@ from std_srvs.srv import Trigger
 from ros_test_utils import (PARAMS_FILE, OutputCollector, Outputs, Vehicle, fresh_context,
                             spin_for, spin_until, trigger)
 from scripted_stryker import joint_state_msg, odometry_msg
-from terrain_soil import interfaces
-from terrain_soil.model import WHEEL_FIELDS, ModelError, TerrainModel
-from terrain_soil.node import SOIL_STATE_FILE_DEFAULT, TerrainSoilNode
-from terrain_soil.params import SCHEMA, ParamError, TerrainParams, default_values, load_yaml, params_yaml
+from terrain_soil.bridge.messages import layout_yaml, snapshot_layout
+from terrain_soil.bridge.topics import load_topic_config
+from terrain_soil.core.model import WHEEL_FIELDS, ModelError, TerrainModel
+from terrain_soil.ros.node import SOIL_STATE_FILE_DEFAULT, TerrainSoilNode
+from terrain_soil.core.params import SCHEMA, ParamError, TerrainParams, default_values, load_yaml, params_yaml
 
 # A coarse grid keeps the model step near 1 ms, so the tests stay cheap; results
 # at this grid are within 1 % of the 5 cm grid on the circle drive.
@@ -255,9 +256,9 @@ def test_layout_is_latched() -> None:
         spin_until(h.executor, lambda: bool(late.out.layout), 5.0, "the latched layout")
         layout = yaml.safe_load(late.out.layout[0])
         wheels = h.node.model.wheel_names
-        assert layout["wheel_snapshot"]["dims"] == interfaces.snapshot_layout(wheels)["dims"]
+        assert layout["wheel_snapshot"]["dims"] == snapshot_layout(wheels)["dims"]
         assert layout["vehicle_totals"]["fields"][0] == "total_power_w"
-        assert late.out.layout[0] == interfaces.layout_yaml(wheels, interfaces.load_topic_config()["outputs"])
+        assert late.out.layout[0] == layout_yaml(wheels, load_topic_config()["outputs"])
 
 
 def test_stale_inputs_give_zero_forces_and_a_warning() -> None:
@@ -400,7 +401,7 @@ def test_twist_only_odometry_is_integrated() -> None:
 
 
 def test_separate_pose_topic_overrides_the_odometry_pose() -> None:
-    config = interfaces.load_topic_config()
+    config = load_topic_config()
     config["inputs"]["pose"]["topic"] = "/utm_pose"
     utm_origin_m = (500_000.0, 4_000_000.0)
     with running(topic_config=config, pose_topic="/utm_pose", pose_offset_xy=utm_origin_m) as h:

@@ -33,7 +33,7 @@ from ros_test_utils import (NODE_EXECUTABLE, PARAMS_FILE, SCRIPTED_STRYKER, Outp
                             RosProcess, Vehicle, call_service, fresh_context, spin_for, spin_until,
                             start_process, trigger)
 from scripted_stryker import CircleDrive, joint_state_msg, odometry_msg, reference_run
-from terrain_soil.params import TerrainParams, default_values
+from terrain_soil.core.params import TerrainParams, default_values
 
 # The model step costs about a third at 0.1 m of what it costs at 5 cm and its results
 # differ by < 1 %; the comparison below runs the model at the same resolution. Wrenches at

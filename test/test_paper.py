@@ -10,8 +10,9 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from terrain_soil import paper, physics
-from terrain_soil.params import TerrainParams
+from terrain_soil.paper import reproduction as paper
+from terrain_soil import physics
+from terrain_soil.core.params import TerrainParams
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 

@@ -6,8 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from terrain_soil import params
-from terrain_soil.params import SCHEMA, ParamError, TerrainParams, load_yaml, validate
+from terrain_soil.core import params
+from terrain_soil.core.params import SCHEMA, ParamError, TerrainParams, load_yaml, validate
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -2,10 +2,10 @@
 The terrain_soil demo: ``terrain-soil-demo [--out DIR]``.
 
 Starts the terrain node and the demo vehicle as subprocesses in a ROS domain
-of their own on loopback only (:mod:`terrain_soil.ros_env`), lets the vehicle
+of their own on loopback only (:mod:`terrain_soil.ros.env`), lets the vehicle
 drive the default scenario (a figure-eight that crosses its own rut) in closed
 loop with the node, records the node's outputs, and then writes into DIR the
-output bag (the writer of :mod:`terrain_soil.bag_eval`), ``wheels.csv``,
+output bag (the writer of :mod:`terrain_soil.bag.evaluate`), ``wheels.csv``,
 ``summary.json`` and the plots (the summary and plot functions of the bag
 tool), and prints a per-wheel table. Subprocesses are stopped on every exit.
 
@@ -30,9 +30,11 @@ from typing import Any
 
 import numpy as np
 
-from terrain_soil import interfaces, ros_env
-from terrain_soil.params import ParamError, TerrainParams
-from terrain_soil.scenarios import DEFAULT_SCENARIO, ScenarioError, get_scenario
+from terrain_soil.bag.evaluate import OUTPUT_BAG_NAME, format_wheel_table, jazzy_typestore, log_from_output_messages, summarize, write_outputs
+from terrain_soil.bridge.topics import load_topic_config, msg_config_dir
+from terrain_soil.ros.env import loopback_env, reserve_domain_id, set_loopback_env
+from terrain_soil.core.params import ParamError, TerrainParams
+from terrain_soil.demo.scenarios import DEFAULT_SCENARIO, ScenarioError, get_scenario
 
 __all__ = ["DemoError", "build_parser", "main", "run_demo"]
 
@@ -43,7 +45,7 @@ class DemoError(RuntimeError):
 
 def default_params_file() -> Path:
     """``config/stryker_cl.yaml`` of the installed share or the source tree."""
-    return interfaces.msg_config_dir().parent / "config" / "stryker_cl.yaml"
+    return msg_config_dir().parent / "config" / "stryker_cl.yaml"
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -75,7 +77,7 @@ class _Recorder:
         from rclpy.parameter import Parameter
         from rclpy.qos import QoSProfile
 
-        from terrain_soil.replay import OutputRecorder
+        from terrain_soil.ros.replay import OutputRecorder
 
         self._rclpy = rclpy
         self.context = rclpy.Context()
@@ -85,7 +87,7 @@ class _Recorder:
                                       parameter_overrides=[sim_time])
         self.outputs = OutputRecorder(self.node, params)
         self.poses: list[tuple[int, float, float]] = []
-        odom_topic = interfaces.load_topic_config()["inputs"]["odometry"]["topic"]
+        odom_topic = load_topic_config()["inputs"]["odometry"]["topic"]
         self.node.create_subscription(Odometry, odom_topic, self._on_odom, QoSProfile(depth=1000))
         self._executor = SingleThreadedExecutor(context=self.context)
         self._executor.add_node(self.node)
@@ -170,20 +172,19 @@ def run_demo(out_dir: Path, params_file: Path, *, scenario: str = DEFAULT_SCENAR
     DemoError
         When a process fails or the drive does not finish in time.
     """
-    from terrain_soil import bag_eval
 
     params = TerrainParams.from_yaml(params_file)
     plan = get_scenario(scenario)
     out_dir.mkdir(parents=True, exist_ok=True)
-    domain = ros_env.reserve_domain_id()
+    domain = reserve_domain_id()
     # Set here, before rclpy starts in this process, and passed to both children.
-    ros_env.set_loopback_env(domain)
-    env = ros_env.loopback_env(domain)
-    cfg = interfaces.load_topic_config()
+    set_loopback_env(domain)
+    env = loopback_env(domain)
+    cfg = load_topic_config()
     outputs = cfg["outputs"]
-    node_cmd = [sys.executable, "-m", "terrain_soil.node", "--ros-args", "--params-file",
+    node_cmd = [sys.executable, "-m", "terrain_soil.ros.node", "--ros-args", "--params-file",
                 str(params_file), "-p", "use_sim_time:=true"]
-    vehicle_cmd = [sys.executable, "-m", "terrain_soil.demo_vehicle", "--scenario", plan.name,
+    vehicle_cmd = [sys.executable, "-m", "terrain_soil.demo.vehicle", "--scenario", plan.name,
                    "--params", str(params_file), "--real-time-factor", str(real_time_factor)]
     if duration_s is not None:
         vehicle_cmd += ["--duration-s", str(duration_s)]
@@ -216,13 +217,13 @@ def run_demo(out_dir: Path, params_file: Path, *, scenario: str = DEFAULT_SCENAR
             _stop(node_proc)
         recorder.close()
         recorded = recorder.outputs
-        bag_path = recorded.write_bag(out_dir / bag_eval.OUTPUT_BAG_NAME)
+        bag_path = recorded.write_bag(out_dir / OUTPUT_BAG_NAME)
     finally:
         _stop(vehicle_proc)
         _stop(node_proc)
         if recorder is not None and recorder.context.ok():
             recorder.close()
-    store = bag_eval.jazzy_typestore()
+    store = jazzy_typestore()
 
     def decode(key: str) -> list[tuple[int, Any]]:
         topic, msgtype = outputs[key]["topic"], outputs[key]["type"]
@@ -231,22 +232,22 @@ def run_demo(out_dir: Path, params_file: Path, *, scenario: str = DEFAULT_SCENAR
     snapshots, totals = decode("wheel_snapshot"), decode("vehicle_totals")
     if not snapshots:
         raise DemoError(f"the terrain node sent no snapshots; see {logs / 'node.log'}")
-    log = bag_eval.log_from_output_messages(params.wheel_names, snapshots, totals,
+    log = log_from_output_messages(params.wheel_names, snapshots, totals,
                                             poses=sorted(recorder.poses))
     resolution = params["grid.resolution_m"]
     columns = _rut_columns(decode("soil_map"), resolution)
     span_s = (snapshots[-1][0] - snapshots[0][0]) * 1e-9
-    summary = bag_eval.summarize(log, duration_s=span_s, rate_hz=params["update_rate_hz"], extra={
+    summary = summarize(log, duration_s=span_s, rate_hz=params["update_rate_hz"], extra={
         "scenario": plan.name, "source": "live: terrain_soil node with terrain_soil_demo_vehicle",
         "notes": ["input rejections are counted by the node (see its /diagnostics)"],
     })
-    files = [bag_path] + bag_eval.write_outputs(out_dir, log, summary, None, title=plan.name,
+    files = [bag_path] + write_outputs(out_dir, log, summary, None, title=plan.name,
                                                 rut_columns=columns, resolution_m=resolution)
     print(f"scenario {plan.name}: {plan.description}", file=stream)
     print(f"{summary['steps']} node ticks over {span_s:.2f} s of simulated time, "
           f"{summary['distance_m']:.2f} m driven, {1e-3 * summary['energy_j']:.2f} kJ into the soil",
           file=stream)
-    print(bag_eval.format_wheel_table(summary), file=stream)
+    print(format_wheel_table(summary), file=stream)
     print(f"wrote {', '.join(p.name for p in files)} to {out_dir}", file=stream)
     return summary
 

@@ -13,7 +13,7 @@ leaves every equation to a physics function:
 - the longitudinal bulldozing power of one tire (Figs. 13-14,
   :mod:`terrain_soil.physics.bulldozing`);
 - the semi-empirical motion resistance it is meant to replace
-  (:mod:`terrain_soil.physics.vti`) beside the grid model's.
+  (:mod:`terrain_soil.physics.semi_empirical`) beside the grid model's.
 
 ``terrain-soil-paper OUT_DIR [--params YAML] [--calibrate]`` writes the table
 of each number the paper reports beside the model's (``paper_table.md``), the
@@ -43,9 +43,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from terrain_soil import physics
-from terrain_soil.model import TerrainModel, compaction_law, wheel_states_from_vehicle
-from terrain_soil.params import ParamError, TerrainParams
-from terrain_soil.physics import vti
+from terrain_soil.core.model import TerrainModel, compaction_law, wheel_states_from_vehicle
+from terrain_soil.core.params import ParamError, TerrainParams
+from terrain_soil.physics import semi_empirical
 
 __all__ = [
     "CalibrationCandidate",
@@ -745,9 +745,9 @@ def motion_resistance_comparison(params: TerrainParams) -> dict[str, float]:
         params["vehicle.tire_width_m"], params["vehicle.tire_diameter_m"], params.wheel_load_n,
         params["vehicle.tire_deflection_m"], params["vehicle.tire_section_height_m"],
     )
-    wes = float(vti.wes_clay_mobility_number(cone_index_pa, *tire))
-    wheel_numeric = float(vti.wismer_luth_wheel_numeric(cone_index_pa, *tire[:3]))
-    brixius = float(vti.brixius_mobility_number(cone_index_pa, *tire))
+    wes = float(semi_empirical.wes_clay_mobility_number(cone_index_pa, *tire))
+    wheel_numeric = float(semi_empirical.wismer_luth_wheel_numeric(cone_index_pa, *tire[:3]))
+    brixius = float(semi_empirical.brixius_mobility_number(cone_index_pa, *tire))
 
     model = TerrainModel(params)
     v = RESISTANCE_SPEED_M_S
@@ -770,9 +770,9 @@ def motion_resistance_comparison(params: TerrainParams) -> dict[str, float]:
     return {
         "wes_mobility_number": wes,
         "wismer_luth_wheel_numeric": wheel_numeric,
-        "wismer_luth_resistance_ratio": float(vti.wismer_luth_motion_resistance_ratio(wheel_numeric)),
+        "wismer_luth_resistance_ratio": float(semi_empirical.wismer_luth_motion_resistance_ratio(wheel_numeric)),
         "brixius_mobility_number": brixius,
-        "brixius_resistance_ratio": float(vti.brixius_motion_resistance_ratio(brixius)),
+        "brixius_resistance_ratio": float(semi_empirical.brixius_motion_resistance_ratio(brixius)),
         "model_front_resistance_ratio": float(np.mean(ratio[x == x.max()])),
         "model_mean_resistance_ratio": float(np.mean(ratio)),
     }
@@ -1330,7 +1330,7 @@ def _write_csv(path: Path, rows: Sequence[TableRow]) -> None:
 
 def _figures(results: PaperResults) -> dict[str, Callable[[Path], Path]]:
     """One drawing function per figure file."""
-    from terrain_soil import plots
+    from terrain_soil.report import plots
 
     p = results.params
     h3 = results.speed_histories[ELEMENT_SPEED_M_S]

@@ -16,7 +16,7 @@ import os
 import tempfile
 from collections.abc import Mapping, MutableMapping
 
-from terrain_soil.interfaces import msg_config_dir
+from terrain_soil.bridge.topics import msg_config_dir
 
 __all__ = ["DOMAIN_ID_MAX", "domain_id_for", "loopback_env", "reserve_domain_id", "set_loopback_env"]
 

@@ -2,12 +2,12 @@
 The terrain_soil ROS 2 node: deformable-soil resistance served to a vehicle simulator.
 
 The node is an adapter and nothing more. Its subscriptions hand JointState,
-Odometry and PoseStamped messages to an :class:`~terrain_soil.interfaces.InputTracker`;
+Odometry and PoseStamped messages to an :class:`~terrain_soil.bridge.InputTracker`;
 a timer on the node's clock (so that ``use_sim_time`` and ``/clock`` drive it)
-steps the :class:`~terrain_soil.model.TerrainModel` by the elapsed time and
-publishes what :mod:`terrain_soil.interfaces` builds from the result. Every
-parameter is declared from :data:`terrain_soil.params.SCHEMA` and validated by
-:func:`terrain_soil.params.validate`, at start-up and on every set. This is the
+steps the :class:`~terrain_soil.core.model.TerrainModel` by the elapsed time and
+publishes what :mod:`terrain_soil.bridge` builds from the result. Every
+parameter is declared from :data:`terrain_soil.core.params.SCHEMA` and validated by
+:func:`terrain_soil.core.params.validate`, at start-up and on every set. This is the
 only module of the package that imports ``rclpy``.
 
 Run it as ``ros2 run terrain_soil terrain_soil_node --ros-args --params-file
@@ -43,11 +43,14 @@ from sensor_msgs.msg import JointState, PointCloud2, PointField
 from std_msgs.msg import Float64MultiArray, Header, MultiArrayDimension, MultiArrayLayout, String
 from std_srvs.srv import Trigger
 
-from terrain_soil import interfaces
-from terrain_soil.interfaces import InputTracker, Rejection
-from terrain_soil.model import StepResult, TerrainModel
-from terrain_soil.params import NODE_NAME, SCHEMA, ParamError, ParamSpec, TerrainParams, validate
-from terrain_soil.soil_grid import SoilStateError
+from terrain_soil.bridge.loop import output_divider, step_or_zero, wrench_wheels
+from terrain_soil.bridge.messages import MessageTypes, layout_yaml, stamp_to_s, vehicle_totals_msg, wheel_snapshot_msg, wheel_wrench_msg
+from terrain_soil.bridge.soil_map import SoilMapJob
+from terrain_soil.bridge.topics import load_topic_config, msg_config_dir
+from terrain_soil.bridge.inputs import InputTracker, Rejection
+from terrain_soil.core.model import StepResult, TerrainModel
+from terrain_soil.core.params import NODE_NAME, SCHEMA, ParamError, ParamSpec, TerrainParams, validate
+from terrain_soil.core.grid import SoilStateError
 
 __all__ = [
     "SOIL_STATE_FILE_DEFAULT",
@@ -78,11 +81,11 @@ _RCLError = _rclpy_impl.RCLError
 _LATE_FACTOR = 1.5
 # Repeated warnings of one kind are logged at most this often [s].
 _LOG_THROTTLE_S = 5.0
-# Tiles of the soil map read per tick (0.05-0.15 ms each), see interfaces.SoilMapJob.
+# Tiles of the soil map read per tick (0.05-0.15 ms each), see SoilMapJob.
 _MAP_TILES_PER_TICK = 4
 
-#: rclpy message classes for the builders of :mod:`terrain_soil.interfaces`.
-MESSAGE_TYPES = interfaces.MessageTypes(
+#: rclpy message classes for the builders of :mod:`terrain_soil.bridge`.
+MESSAGE_TYPES = MessageTypes(
     Header=Header, Time=Time, Vector3=Vector3, Wrench=Wrench, WrenchStamped=WrenchStamped,
     Float64MultiArray=Float64MultiArray, MultiArrayLayout=MultiArrayLayout,
     MultiArrayDimension=MultiArrayDimension, PointCloud2=PointCloud2, PointField=PointField,
@@ -443,10 +446,10 @@ class TerrainSoilNode(Node):
         self._seen_counts: dict[str, int] = {}
         self._log_next_s: dict[str, float] = {}
         self._configure_dividers()
-        self._config = topic_config or interfaces.load_topic_config()
+        self._config = topic_config or load_topic_config()
         wheel_frame = self._config["frames"]["wheel"]
         self._world_frame = self._config["frames"]["world"]
-        self._map_job: interfaces.SoilMapJob | None = None
+        self._map_job: SoilMapJob | None = None
         self._pose_topic = self._config["inputs"]["pose"]["topic"] or ""
 
         names = self._model.wheel_names
@@ -474,10 +477,10 @@ class TerrainSoilNode(Node):
         self.create_timer(1.0, self._on_diagnostics)
 
         # Latched (transient local): sent once, late subscribers still get it.
-        self._layout_pub.publish(String(data=interfaces.layout_yaml(names, self._config["outputs"])))
+        self._layout_pub.publish(String(data=layout_yaml(names, self._config["outputs"])))
         self.get_logger().info(
             f"{len(names)} wheels at {self._values['update_rate_hz']:g} Hz, grid "
-            f"{self._values['grid.resolution_m']:g} m, topics from {interfaces.msg_config_dir()}"
+            f"{self._values['grid.resolution_m']:g} m, topics from {msg_config_dir()}"
         )
 
     # --- set-up helpers ------------------------------------------------------------------
@@ -496,7 +499,7 @@ class TerrainSoilNode(Node):
                          if not self.has_parameter(n) and not _ros_builtin(n))
         if unknown:
             raise ParamError(f"unknown parameter {unknown[0]!r} for node {NODE_NAME} (known ones: "
-                             "`python -m terrain_soil.params --markdown`)")
+                             "`python -m terrain_soil.core.params --markdown`)")
         values = {spec.name: _python_value(spec, self.get_parameter(spec.name).value)
                   for spec in SCHEMA}
         return validate(values)
@@ -516,8 +519,8 @@ class TerrainSoilNode(Node):
 
     def _configure_dividers(self) -> None:
         rate = self._values["update_rate_hz"]
-        self._wrench_every = interfaces.output_divider(rate, self._values["wrench_rate_hz"])
-        self._map_every = interfaces.output_divider(rate, self._values["map_rate_hz"])
+        self._wrench_every = output_divider(rate, self._values["wrench_rate_hz"])
+        self._map_every = output_divider(rate, self._values["map_rate_hz"])
 
     def _now_s(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
@@ -588,13 +591,13 @@ class TerrainSoilNode(Node):
     # --- inputs ------------------------------------------------------------------------
     def _on_joint_state(self, msg: JointState) -> None:
         self._take("joint_states", self._tracker.add_joint_state(
-            msg, interfaces.stamp_to_s(msg.header.stamp)))
+            msg, stamp_to_s(msg.header.stamp)))
 
     def _on_odometry(self, msg: Odometry) -> None:
-        self._take("odometry", self._tracker.add_odometry(msg, interfaces.stamp_to_s(msg.header.stamp)))
+        self._take("odometry", self._tracker.add_odometry(msg, stamp_to_s(msg.header.stamp)))
 
     def _on_pose(self, msg: PoseStamped) -> None:
-        self._take("pose", self._tracker.add_pose(msg, interfaces.stamp_to_s(msg.header.stamp)))
+        self._take("pose", self._tracker.add_pose(msg, stamp_to_s(msg.header.stamp)))
 
     def _take(self, topic: str, status: str | Rejection) -> None:
         if status == "reset":
@@ -627,7 +630,7 @@ class TerrainSoilNode(Node):
         if self._pending:
             self._apply_pending()
         step_started_s = time.perf_counter()
-        result, stale, error = interfaces.step_or_zero(
+        result, stale, error = step_or_zero(
             self._model, self._tracker, now_s, dt_s, self._values["stale_input_timeout_s"])
         step_s = None if stale else time.perf_counter() - step_started_s
         if error is not None:
@@ -638,18 +641,18 @@ class TerrainSoilNode(Node):
 
     def _publish(self, result: StepResult, now_s: float) -> None:
         table = result.wheel_table()
-        self._snapshot_pub.publish(interfaces.wheel_snapshot_msg(
+        self._snapshot_pub.publish(wheel_snapshot_msg(
             MESSAGE_TYPES, result.time_s, result.wheel_names, table))
-        self._totals_pub.publish(interfaces.vehicle_totals_msg(
+        self._totals_pub.publish(vehicle_totals_msg(
             MESSAGE_TYPES, result.time_s, result.vehicle_row()))
         tick = self._loop.ticks
-        for i in interfaces.wrench_wheels(tick, len(self._wrench_pubs), self._wrench_every):
-            self._wrench_pubs[i].publish(interfaces.wheel_wrench_msg(
+        for i in wrench_wheels(tick, len(self._wrench_pubs), self._wrench_every):
+            self._wrench_pubs[i].publish(wheel_wrench_msg(
                 MESSAGE_TYPES, table, i, now_s, self._wheel_frames[i]))
         if tick % self._map_every == 0 and self._map_job is None:
             pose = self._tracker.vehicle_pose()
             if pose is not None:
-                self._map_job = interfaces.SoilMapJob(
+                self._map_job = SoilMapJob(
                     self._model, (pose[0], pose[1]), self._values["map_radius_m"], now_s,
                     self._world_frame)
         if self._map_job is not None:

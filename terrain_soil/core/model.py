@@ -28,8 +28,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from terrain_soil import physics
-from terrain_soil.params import ParamError, SCHEMA, TerrainParams
-from terrain_soil.soil_grid import SoilGrid
+from terrain_soil.core.params import ParamError, SCHEMA, TerrainParams
+from terrain_soil.core.grid import SoilGrid
 
 __all__ = [
     "MECHANISMS",

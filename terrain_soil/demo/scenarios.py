@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from terrain_soil.params import TerrainParams
+from terrain_soil.core.params import TerrainParams
 
 __all__ = [
     "DEFAULT_SCENARIO",

@@ -5,12 +5,12 @@ An adapter between rosbags and rclpy, with no physics: :func:`replay_bag`
 publishes every message of a bag's input topics as the recorded CDR bytes, at
 its receive time, together with a ``/clock`` in bag time (what ``ros2 bag
 play --clock`` does), so that a node with ``use_sim_time`` steps on the bag's
-clock exactly as :mod:`terrain_soil.bag_eval` does offline.
+clock exactly as :mod:`terrain_soil.bag.evaluate` does offline.
 :class:`OutputRecorder` subscribes to the node's output topics as raw bytes
-and writes them with :class:`terrain_soil.bag_eval.OutputBagWriter`.
+and writes them with :class:`terrain_soil.bag.evaluate.OutputBagWriter`.
 
-This module imports both rclpy and (through :mod:`terrain_soil.bag_eval`)
-rosbags; the loopback DDS environment (:mod:`terrain_soil.ros_env`) must be
+This module imports both rclpy and (through :mod:`terrain_soil.bag.evaluate`)
+rosbags; the loopback DDS environment (:mod:`terrain_soil.ros.env`) must be
 set before it is imported.
 """
 
@@ -30,8 +30,9 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
-from terrain_soil import bag_eval, interfaces
-from terrain_soil.params import TerrainParams
+from terrain_soil.bag.evaluate import BagEvalError, OutputBagWriter, bag_topics, iter_messages, select_topics
+from terrain_soil.bridge.topics import load_topic_config
+from terrain_soil.core.params import TerrainParams
 
 __all__ = ["OutputRecorder", "ReplayError", "message_class", "replay_bag", "wait_for_subscribers"]
 
@@ -109,7 +110,7 @@ def replay_bag(node: Node, bag: str | Path, topics: Sequence[str], *, rate_facto
     int
         Number of messages published (without ``/clock``).
     """
-    events = list(bag_eval.iter_messages(bag, topics))
+    events = list(iter_messages(bag, topics))
     if not events:
         raise ReplayError(f"{bag} has no messages on {', '.join(topics)}")
     publishers = {}
@@ -174,7 +175,7 @@ class OutputRecorder:
     messages: dict[str, list[tuple[int, bytes]]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        cfg = interfaces.load_topic_config()
+        cfg = load_topic_config()
         outputs = cfg["outputs"]
         self.topics: dict[str, str] = {
             outputs[key]["topic"]: outputs[key]["type"]
@@ -202,7 +203,7 @@ class OutputRecorder:
 
     def write_bag(self, path: str | Path) -> Path:
         """Write everything received as an output bag (same writer as terrain-soil-eval)."""
-        writer = bag_eval.OutputBagWriter(path, self.params)
+        writer = OutputBagWriter(path, self.params)
         try:
             with self._lock:
                 # Stable by time only: messages of one stamp keep their arrival order.
@@ -218,11 +219,11 @@ class OutputRecorder:
 
 
 def build_parser() -> Any:
-    """The ``python -m terrain_soil.replay`` argument parser."""
+    """The ``python -m terrain_soil.ros.replay`` argument parser."""
     import argparse
 
     p = argparse.ArgumentParser(
-        prog="python -m terrain_soil.replay",
+        prog="python -m terrain_soil.ros.replay",
         description="Replay a bag's input topics with /clock into a running terrain_soil node "
                     "(use_sim_time) and record its outputs into an output bag.")
     p.add_argument("bag", type=Path, help="rosbag2 folder with the inputs")
@@ -248,14 +249,14 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     args = build_parser().parse_args(argv)
     if "FASTRTPS_DEFAULT_PROFILES_FILE" not in os.environ or "ROS_DOMAIN_ID" not in os.environ:
-        print("replay: error: set the loopback DDS environment first (terrain_soil.ros_env)",
+        print("replay: error: set the loopback DDS environment first (terrain_soil.ros.env)",
               file=sys.stderr)
         return 2
     try:
         params = TerrainParams.from_yaml(args.params)
-        selection = bag_eval.select_topics(bag_eval.bag_topics(args.bag), joint_topic=args.joint_topic,
+        selection = select_topics(bag_topics(args.bag), joint_topic=args.joint_topic,
                                            odom_topic=args.odom_topic, pose_topic=args.pose_topic)
-    except (bag_eval.BagEvalError, ValueError) as err:
+    except (BagEvalError, ValueError) as err:
         print(f"replay: error: {err}", file=sys.stderr)
         return 2
     topics = [t for t in (selection.joint_topic, selection.odom_topic, selection.pose_topic) if t]
@@ -269,7 +270,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         recorder = OutputRecorder(node, params)
         spinner.start()
-        snapshot_topic = interfaces.load_topic_config()["outputs"]["wheel_snapshot"]["topic"]
+        snapshot_topic = load_topic_config()["outputs"]["wheel_snapshot"]["topic"]
         deadline = time.monotonic() + args.wait_s
         while node.count_publishers(snapshot_topic) == 0:
             if time.monotonic() > deadline:

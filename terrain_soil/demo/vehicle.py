@@ -13,7 +13,7 @@ the terrain node runs with ``use_sim_time``.
 writes the same drive (kinematic, no soil feedback) straight to a rosbag2 for
 ``terrain-soil-eval`` and the tests, without rclpy.
 
-The kinematics live in :mod:`terrain_soil.scenarios`; this module is an adapter.
+The kinematics live in :mod:`terrain_soil.demo.scenarios`; this module is an adapter.
 """
 
 from __future__ import annotations
@@ -28,9 +28,10 @@ from typing import Any
 
 import numpy as np
 
-from terrain_soil import interfaces
-from terrain_soil.params import ParamError, TerrainParams
-from terrain_soil.scenarios import (
+from terrain_soil.bridge.messages import s_to_stamp
+from terrain_soil.bridge.topics import load_topic_config
+from terrain_soil.core.params import ParamError, TerrainParams
+from terrain_soil.demo.scenarios import (
     DEFAULT_SCENARIO,
     ScenarioError,
     ScenarioRunner,
@@ -110,7 +111,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def _write_bag(args: argparse.Namespace, params: TerrainParams, scenario: Any) -> int:
     # Only this path needs rosbags; the live path needs rclpy only.
-    from terrain_soil.bag_eval import BagEvalError, write_input_bag
+    from terrain_soil.bag.evaluate import BagEvalError, write_input_bag
 
     if args.write_bag.exists():
         print(f"terrain_soil_demo_vehicle: error: {args.write_bag} exists; choose a new folder",
@@ -134,7 +135,7 @@ def _run_live(args: argparse.Namespace, params: TerrainParams, scenario: Any,
 
     if "FASTRTPS_DEFAULT_PROFILES_FILE" not in os.environ or "ROS_DOMAIN_ID" not in os.environ:
         print("terrain_soil_demo_vehicle: warning: FASTRTPS_DEFAULT_PROFILES_FILE / ROS_DOMAIN_ID "
-              "not set; DDS traffic may leave this machine (see terrain_soil.ros_env)",
+              "not set; DDS traffic may leave this machine (see terrain_soil.ros.env)",
               file=sys.stderr)
     rclpy.init(args=["terrain_soil_demo_vehicle", *ros_args])
     node = None
@@ -177,7 +178,7 @@ def _make_node_class() -> type:
 
         def __init__(self, params: TerrainParams, scenario: Any, args: argparse.Namespace) -> None:
             super().__init__(NODE_NAME)
-            cfg = interfaces.load_topic_config()
+            cfg = load_topic_config()
             qos = cfg["qos"]
             inputs = cfg["inputs"]
             reliable = _qos(qos["reliable"])
@@ -221,7 +222,7 @@ def _make_node_class() -> type:
             self._force_x_n[index] = msg.wrench.force.x
 
         def _stamp(self, time_s: float) -> Any:
-            sec, nsec = interfaces.s_to_stamp(time_s)
+            sec, nsec = s_to_stamp(time_s)
             return self._time_msg(sec=sec, nanosec=nsec)
 
         def _publish(self, sample: Any) -> None:

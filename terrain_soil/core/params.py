@@ -5,7 +5,7 @@ Every vehicle, soil, grid, model and node parameter is declared here once: its
 name (with the unit as suffix), type, default, description (with the unit) and
 range. From this table come the ROS parameter declarations of the node, the
 YAML loader of the tools, validation, and the README parameter table
-(``python -m terrain_soil.params --markdown``).
+(``python -m terrain_soil.core.params --markdown``).
 
 Values a user sees are in the units their names carry (kPa, deg, g/cm^3, %);
 :class:`TerrainParams` converts them once to SI for the model.
@@ -204,7 +204,7 @@ _YAML_HEADER = """terrain_soil parameters: the Stryker 8x8 ICV (paper Table 1) o
 Ethan Allen Firing Range terrain code (paper Table 2). A ROS 2 parameters file:
   terrain_soil_node --ros-args --params-file config/stryker_cl.yaml
 Values not in the paper carry their source or calibration in their comment.
-Generated from the schema: python -m terrain_soil.params --yaml > config/stryker_cl.yaml"""
+Generated from the schema: python -m terrain_soil.core.params --yaml > config/stryker_cl.yaml"""
 
 _BY_NAME = {spec.name: spec for spec in SCHEMA}
 
@@ -342,7 +342,7 @@ def validate(values: Mapping[str, Any], *, base: Mapping[str, Any] | None = None
         spec = _BY_NAME.get(name)
         if spec is None:
             raise ParamError(f"unknown parameter {name!r}; the known ones are listed by "
-                             "`python -m terrain_soil.params --markdown`")
+                             "`python -m terrain_soil.core.params --markdown`")
         value = _coerce(spec, value)
         _check_range(spec, value)
         merged[name] = value
@@ -543,7 +543,7 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         print(f"{argv[0]}: ok")
         return 0
-    print("usage: python -m terrain_soil.params (--markdown | --yaml | FILE.yaml)", file=sys.stderr)
+    print("usage: python -m terrain_soil.core.params (--markdown | --yaml | FILE.yaml)", file=sys.stderr)
     return 2
 
 

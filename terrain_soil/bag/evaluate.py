@@ -3,14 +3,14 @@ Offline evaluation of a recorded drive: ``terrain-soil-eval BAG --params YAML --
 
 The bag tool reads a rosbag2 recording (MCAP or sqlite3) with rosbags, feeds
 its JointState, Odometry and optional PoseStamped messages through the same
-:class:`~terrain_soil.interfaces.InputTracker` the node uses, and steps the
-:class:`~terrain_soil.model.TerrainModel` at a fixed rate in bag time (the
+:class:`~terrain_soil.bridge.InputTracker` the node uses, and steps the
+:class:`~terrain_soil.core.model.TerrainModel` at a fixed rate in bag time (the
 bag's receive timestamps, the clock ``ros2 bag play --clock`` would publish).
-Stale inputs give :meth:`~terrain_soil.model.TerrainModel.zero_result`, as in
+Stale inputs give :meth:`~terrain_soil.core.model.TerrainModel.zero_result`, as in
 the node. Into DIR it writes:
 
 - ``outputs/``: a rosbag2 (MCAP) with the node's output topics, built with the
-  :mod:`terrain_soil.interfaces` builders from the rosbags typestore classes;
+  :mod:`terrain_soil.bridge` builders from the rosbags typestore classes;
 - ``wheels.csv``: one row per wheel per step;
 - ``summary.json``: distance, duration, energy per wheel and mechanism, power,
   sinkage, slide-out margin and the input rejections;
@@ -21,9 +21,9 @@ values, fixed PNG metadata), so two runs give identical bytes. A bag that
 cannot be evaluated is refused with one line on stderr that says what the bag
 does contain, and exit code 2.
 
-This is the only module of terrain_soil (besides the :mod:`terrain_soil.replay`
-adapter) that imports rosbags; :mod:`terrain_soil.demo` and
-:mod:`terrain_soil.demo_vehicle` reuse its writers and summaries.
+This is the only module of terrain_soil (besides the :mod:`terrain_soil.ros.replay`
+adapter) that imports rosbags; :mod:`terrain_soil.demo.run` and
+:mod:`terrain_soil.demo.vehicle` reuse its writers and summaries.
 """
 
 from __future__ import annotations
@@ -50,10 +50,14 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 from rosbags.typesys.store import Typestore
 
-from terrain_soil import interfaces
-from terrain_soil.interfaces import InputTracker, MessageTypes, Rejection
-from terrain_soil.model import MECHANISMS, VEHICLE_FIELDS, WHEEL_FIELDS, StepResult, TerrainModel
-from terrain_soil.params import ParamError, TerrainParams
+from terrain_soil.bridge.loop import output_divider, step_or_zero, wrench_wheels
+from terrain_soil.bridge.messages import layout_yaml, s_to_stamp, stamp_to_s, vehicle_totals_msg, wheel_snapshot_msg, wheel_wrench_msg
+from terrain_soil.bridge.soil_map import SoilMapJob
+from terrain_soil.bridge.topics import load_topic_config
+from terrain_soil.bridge.inputs import InputTracker, Rejection
+from terrain_soil.bridge.messages import MessageTypes
+from terrain_soil.core.model import MECHANISMS, VEHICLE_FIELDS, WHEEL_FIELDS, StepResult, TerrainModel
+from terrain_soil.core.params import ParamError, TerrainParams
 
 __all__ = [
     "BagEvalError",
@@ -110,7 +114,7 @@ def jazzy_typestore() -> Typestore:
 
 
 def message_types(typestore: Typestore) -> MessageTypes:
-    """The :data:`~terrain_soil.interfaces.MessageTypes` namespace of a rosbags typestore."""
+    """The :data:`~terrain_soil.bridge.MessageTypes` namespace of a rosbags typestore."""
     t = typestore.types
     return SimpleNamespace(
         Header=t["std_msgs/msg/Header"],
@@ -184,7 +188,7 @@ def select_topics(topics: dict[str, tuple[str, int]], *, joint_topic: str | None
         When a needed topic is missing or ambiguous; the message lists the bag's topics
         and the flag to use.
     """
-    cfg = topic_config or interfaces.load_topic_config()
+    cfg = topic_config or load_topic_config()
     inputs = cfg["inputs"]
     notes: list[str] = []
 
@@ -368,7 +372,7 @@ def _read_open(reader: AnyReader, path: Path, fallback: Typestore, joint_topic: 
         for conn, log_ns, raw in reader.messages(connections=connections):
             msg = decode(raw, conn.msgtype, conn.topic)
             messages.append(InputMessage(int(log_ns), kinds[conn.topic],
-                                         interfaces.stamp_to_s(msg.header.stamp), msg))
+                                         stamp_to_s(msg.header.stamp), msg))
     except BagEvalError:
         raise
     except Exception as err:  # noqa: BLE001 - a truncated or corrupt file becomes one line
@@ -606,7 +610,7 @@ def write_plots(out_dir: str | Path, log: ResultLog, rut_columns: dict[str, NDAr
     -------
     list of Path
     """
-    from terrain_soil import plots
+    from terrain_soil.report import plots
 
     out = Path(out_dir)
     a = log.arrays()
@@ -713,7 +717,7 @@ class OutputBagWriter:
         self.path = _fresh_bag_path(Path(path))
         self.typestore = typestore or jazzy_typestore()
         self.types = message_types(self.typestore)
-        cfg = topic_config or interfaces.load_topic_config()
+        cfg = topic_config or load_topic_config()
         outputs = cfg["outputs"]
         self._outputs = outputs
         frames = cfg["frames"]
@@ -747,7 +751,7 @@ class OutputBagWriter:
 
     def write_layout(self, time_ns: int) -> None:
         """The layout description (YAML text) of the snapshot and totals topics."""
-        text = interfaces.layout_yaml(self.wheel_names, self._outputs)
+        text = layout_yaml(self.wheel_names, self._outputs)
         self.write_msg(self.topics["layout"][0], time_ns, self.types.String(data=text))
 
     def write_step(self, time_ns: int, result: StepResult, *, wrench_wheels: Iterable[int]) -> None:
@@ -760,15 +764,15 @@ class OutputBagWriter:
         """:meth:`write_step` from a step's wheel table and vehicle row."""
         stamp_s = time_ns * 1e-9
         for k in wrench_wheels:
-            self.write_msg(self.wrench_topics[k], time_ns, interfaces.wheel_wrench_msg(
+            self.write_msg(self.wrench_topics[k], time_ns, wheel_wrench_msg(
                 self.types, table, k, stamp_s, self.wheel_frames[k]))
         self.write_msg(self.topics["wheel_snapshot"][0], time_ns,
-                       interfaces.wheel_snapshot_msg(self.types, model_time_s, self.wheel_names, table))
+                       wheel_snapshot_msg(self.types, model_time_s, self.wheel_names, table))
         self.write_msg(self.topics["vehicle_totals"][0], time_ns,
-                       interfaces.vehicle_totals_msg(self.types, model_time_s, vehicle_row))
+                       vehicle_totals_msg(self.types, model_time_s, vehicle_row))
 
     def write_map(self, time_ns: int, msg: Any) -> None:
-        """A soil-map PointCloud2 (:class:`interfaces.SoilMapJob`, as the node sends it)."""
+        """A soil-map PointCloud2 (:class:`SoilMapJob`, as the node sends it)."""
         self.write_msg(self.topics["soil_map"][0], time_ns, msg)
 
     def close(self) -> None:
@@ -797,7 +801,7 @@ class BackgroundBagWriter:
         self.path = _fresh_bag_path(Path(path))
         self.typestore = jazzy_typestore()
         self.types = message_types(self.typestore)
-        cfg = interfaces.load_topic_config()
+        cfg = load_topic_config()
         self._map_topic = cfg["outputs"]["soil_map"]["topic"]
         self.world_frame = cfg["frames"]["world"]
         n = len(params.wheel_names)
@@ -943,7 +947,7 @@ def write_input_bag(path: str | Path, samples: Iterable[Any], params: TerrainPar
     ----------
     path : str or Path
         Bag folder to create (must not exist).
-    samples : iterable of terrain_soil.scenarios.Sample
+    samples : iterable of terrain_soil.demo.scenarios.Sample
         The drive.
     params : TerrainParams
         Joint names of the wheels.
@@ -985,7 +989,7 @@ def write_input_bag(path: str | Path, samples: Iterable[Any], params: TerrainPar
         c_pose = writer.add_connection(pose_topic, POSE_TYPE, typestore=ts) if pose_topic else None
         frozen: tuple[float, float, float] | None = None
         for s in samples:
-            sec, nsec = interfaces.s_to_stamp(s.time_s)
+            sec, nsec = s_to_stamp(s.time_s)
             t_ns = sec * 1_000_000_000 + nsec
 
             def header(frame: str) -> Any:
@@ -1156,9 +1160,9 @@ def evaluate_bag(bag: str | Path, params: TerrainParams, out_dir: str | Path, *,
                     else OutputBagWriter)
     writer = writer_class(out / OUTPUT_BAG_NAME, params)
     # Output dividers and the tick counter as in the node: wrenches and map on every n-th tick.
-    wrench_every = interfaces.output_divider(rate, params["wrench_rate_hz"])
+    wrench_every = output_divider(rate, params["wrench_rate_hz"])
     n_wheels = len(params.wheel_names)
-    map_every = interfaces.output_divider(rate, params["map_rate_hz"])
+    map_every = output_divider(rate, params["map_rate_hz"])
     stale_timeout = params["stale_input_timeout_s"]
     bar = _Progress(n_steps, progress)
     resets = 0
@@ -1176,15 +1180,15 @@ def evaluate_bag(bag: str | Path, params: TerrainParams, out_dir: str | Path, *,
                     resets += 1
                 k_msg += 1
             now_s = now_ns * 1e-9
-            result, stale, error = interfaces.step_or_zero(model, tracker, now_s, 1.0 / rate,
+            result, stale, error = step_or_zero(model, tracker, now_s, 1.0 / rate,
                                                            stale_timeout)
             model_errors += error is not None
             pose = tracker.vehicle_pose()
             log.add((now_ns - start_ns) * 1e-9, result, pose, stale)
-            writer.write_step(now_ns, result, wrench_wheels=interfaces.wrench_wheels(
+            writer.write_step(now_ns, result, wrench_wheels=wrench_wheels(
                 k - 1, n_wheels, wrench_every))
             if pose is not None and (k - 1) % map_every == 0:
-                job = interfaces.SoilMapJob(model, (pose[0], pose[1]), params["map_radius_m"],
+                job = SoilMapJob(model, (pose[0], pose[1]), params["map_radius_m"],
                                             now_ns * 1e-9, writer.world_frame)
                 writer.write_map(now_ns, job.advance(writer.types))
             bar.update(k)
@@ -1338,7 +1342,7 @@ def iter_messages(path: str | Path,
     """
     Every raw message of a bag in receive order: ``(topic, msgtype, log_time_ns, cdr_bytes)``.
 
-    Used by :mod:`terrain_soil.replay` to publish a bag as recorded.
+    Used by :mod:`terrain_soil.ros.replay` to publish a bag as recorded.
     """
     path = Path(path)
     _check_bag_path(path)

@@ -8,7 +8,7 @@ figures are built with :class:`matplotlib.figure.Figure` on a
 ``pyplot``, so no global backend or figure state is touched.
 
 Functions are grouped by the tool that uses them and named after it:
-``plot_paper_*`` for :mod:`terrain_soil.paper`.
+``plot_paper_*`` for :mod:`terrain_soil.paper.reproduction`.
 """
 
 from __future__ import annotations
@@ -143,7 +143,7 @@ def plot_paper_bars(
     return path
 
 
-# --- terrain-soil-eval and terrain-soil-demo (terrain_soil.bag_eval) -------------------
+# --- terrain-soil-eval and terrain-soil-demo (terrain_soil.bag.evaluate) -------------------
 __all__ += ["plot_eval_energy", "plot_eval_power", "plot_eval_rut_map", "plot_eval_sinkage"]
 
 _EVAL_FIGSIZE_IN = (7.0, 4.2)

@@ -1,0 +1,1 @@
+"""Messages <-> model without ROS: topic config, input tracker, message builders, soil map, the loop core."""

@@ -1,0 +1,280 @@
+"""
+The input tracker: newest valid vehicle inputs from JointState, Odometry and PoseStamped.
+
+Inputs are read by attribute only, so the same code takes rclpy messages and rosbags
+dataclasses.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from terrain_soil.bridge.messages import yaw_from_quaternion
+from terrain_soil.core.model import WheelStates, wheel_states_from_vehicle
+from terrain_soil.core.params import TerrainParams
+
+__all__ = ["InputTracker", "Rejection"]
+
+
+@dataclass(frozen=True)
+class Rejection:
+    """Why an input message was not used: a counter key and one line for people."""
+
+    kind: str
+    detail: str
+
+
+@dataclass
+class _Pose:
+    stamp_s: float
+    x_m: float
+    y_m: float
+    yaw_rad: float
+
+
+@dataclass
+class _Twist:
+    stamp_s: float
+    vx_m_s: float
+    vy_m_s: float
+    yaw_rate_rad_s: float
+
+
+@dataclass
+class InputTracker:
+    """
+    Newest valid vehicle inputs, with every rejected message counted.
+
+    Feed it JointState, Odometry and (optionally) PoseStamped messages in
+    arrival order; ask it for the wheel states at a time. It checks for NaN and
+    Inf, out-of-order and duplicate stamps, absurd speeds, and a clock that
+    jumps back by more than ``reset_jump_s`` (a simulator reset: the tracker
+    clears itself and reports it, and the caller resets the model). When the
+    odometry pose is absent (all zero) or frozen while the twist says the
+    vehicle moves, and no PoseStamped topic feeds it, the pose is integrated
+    from the twist.
+
+    Parameters
+    ----------
+    params : TerrainParams
+        Wheel and joint names, wheel positions.
+    max_speed_m_s : float
+        Odometry speeds above this are rejected [m/s].
+    reset_jump_s : float, default 1.0
+        A stamp this far behind the previous one of its stream means the clock was reset [s].
+    """
+
+    params: TerrainParams
+    max_speed_m_s: float = 40.0
+    reset_jump_s: float = 1.0
+    counts: dict[str, int] = field(default_factory=dict)
+    last_rejection: Rejection | None = None
+    ignored_joints: set[str] = field(default_factory=set)
+
+    def __post_init__(self) -> None:
+        names = self.params.wheel_names
+        self._spin_index = {j: i for i, j in enumerate(self.params["vehicle.spin_joint_names"])}
+        self._steer_index = {j: i for i, j in enumerate(self.params["vehicle.steer_joint_names"]) if j}
+        self._n = len(names)
+        self.clear()
+
+    def clear(self) -> None:
+        """Forget every input (after a reset)."""
+        self._spin = np.zeros(self._n)
+        self._steer = np.zeros(self._n)
+        self._seen_spin = np.zeros(self._n, dtype=bool)
+        self._joint_stamp: float | None = None
+        self._odom_stamp: float | None = None
+        self._pose_stamp: float | None = None
+        self._pose: _Pose | None = None
+        self._twist: _Twist | None = None
+        self._odom_pose_prev: tuple[float, float, float] | None = None
+        self._integrate = False
+        self._external_pose = False
+
+    # --- bookkeeping ---------------------------------------------------------------
+    def _reject(self, kind: str, detail: str) -> Rejection:
+        self.counts[kind] = self.counts.get(kind, 0) + 1
+        self.last_rejection = Rejection(kind, detail)
+        return self.last_rejection
+
+    def _check_stamp(self, topic: str, stamp_s: float, previous: float | None) -> str | Rejection:
+        """'ok', 'reset', or a Rejection for a stamp on one stream."""
+        if not math.isfinite(stamp_s):
+            return self._reject("non_finite", f"{topic}: stamp is not finite")
+        # Per stream: another stream may lag this one by more than reset_jump_s.
+        if previous is not None and stamp_s < previous - self.reset_jump_s:
+            self.counts["clock_reset"] = self.counts.get("clock_reset", 0) + 1
+            self.clear()
+            return "reset"
+        if previous is not None:
+            if stamp_s == previous:
+                return self._reject("duplicate_stamp", f"{topic}: duplicate stamp {stamp_s:.6f} s")
+            if stamp_s < previous:
+                return self._reject(
+                    "out_of_order", f"{topic}: stamp {stamp_s:.6f} s older than {previous:.6f} s"
+                )
+        return "ok"
+
+    # --- messages ------------------------------------------------------------------
+    def add_joint_state(self, msg: Any, stamp_s: float) -> str | Rejection:
+        """
+        Take a ``sensor_msgs/JointState``: spin rates of the wheel joints, steer angles.
+
+        Joints that are neither wheel spin nor steering joints are ignored (and
+        listed in :attr:`ignored_joints`). Returns 'ok', 'reset' or a Rejection.
+        """
+        names = list(msg.name)
+        velocity = np.asarray(msg.velocity, dtype=float)
+        position = np.asarray(msg.position, dtype=float)
+        spin_updates: list[tuple[int, float]] = []
+        steer_updates: list[tuple[int, float]] = []
+        for k, name in enumerate(names):
+            if name in self._spin_index:
+                if k >= len(velocity):
+                    return self._reject("missing_velocity", f"joint_states: {name} has no velocity")
+                if not math.isfinite(velocity[k]):
+                    return self._reject("non_finite", f"joint_states: {name} velocity is {velocity[k]}")
+                spin_updates.append((self._spin_index[name], float(velocity[k])))
+            elif name in self._steer_index:
+                if k >= len(position) or not math.isfinite(position[k]):
+                    return self._reject("non_finite", f"joint_states: {name} position is not finite")
+                steer_updates.append((self._steer_index[name], float(position[k])))
+            else:
+                self.ignored_joints.add(name)
+        if not spin_updates and not steer_updates:
+            return self._reject(
+                "no_wheel_joints",
+                f"joint_states: none of the configured wheel joints in {names[:6]}",
+            )
+        status = self._check_stamp("joint_states", stamp_s, self._joint_stamp)
+        if isinstance(status, Rejection):
+            return status
+        for i, v in spin_updates:
+            self._spin[i] = v
+            self._seen_spin[i] = True
+        for i, v in steer_updates:
+            self._steer[i] = v
+        self._joint_stamp = stamp_s
+        return status
+
+    def add_odometry(self, msg: Any, stamp_s: float) -> str | Rejection:
+        """Take a ``nav_msgs/Odometry``: twist always, pose unless absent or frozen."""
+        p = msg.pose.pose.position
+        q = msg.pose.pose.orientation
+        t = msg.twist.twist
+        values = (p.x, p.y, q.x, q.y, q.z, q.w, t.linear.x, t.linear.y, t.angular.z)
+        if not all(math.isfinite(v) for v in values):
+            return self._reject("non_finite", "odom: pose or twist has NaN or Inf")
+        speed = math.hypot(t.linear.x, t.linear.y)
+        if speed > self.max_speed_m_s:
+            return self._reject(
+                "absurd_speed", f"odom: speed {speed:.1f} m/s above {self.max_speed_m_s:.1f} m/s"
+            )
+        status = self._check_stamp("odom", stamp_s, self._odom_stamp)
+        if isinstance(status, Rejection):
+            return status
+        twist = _Twist(stamp_s, float(t.linear.x), float(t.linear.y), float(t.angular.z))
+        quat_norm = q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w
+        pose_now = (float(p.x), float(p.y), yaw_from_quaternion(q) if quat_norm > 0.5 else 0.0)
+        # A pose that does not move while the twist does is not a pose (all zero: absent).
+        # Once found so, it stays replaced while it stays put, even at standstill; a
+        # vehicle standing at the origin with a real pose is left alone.
+        moving = speed > 0.05 or self._integrate
+        pose_absent = quat_norm < 0.5 or (pose_now == (0.0, 0.0, 0.0) and moving)
+        frozen = self._odom_pose_prev == pose_now and moving
+        if not self._external_pose:
+            # Re-decided on every message: a pose that starts moving is used again.
+            self._integrate = pose_absent or frozen
+            if self._integrate:
+                self._advance_integrated(twist)
+            else:
+                self._pose = _Pose(stamp_s, *pose_now)
+        self._odom_pose_prev = pose_now
+        self._twist = twist
+        self._odom_stamp = stamp_s
+        return status
+
+    def add_pose(self, msg: Any, stamp_s: float) -> str | Rejection:
+        """Take a ``geometry_msgs/PoseStamped`` pose (e.g. UTM); it overrides the odometry pose."""
+        p = msg.pose.position
+        q = msg.pose.orientation
+        if not all(math.isfinite(v) for v in (p.x, p.y, q.x, q.y, q.z, q.w)):
+            return self._reject("non_finite", "pose: NaN or Inf")
+        status = self._check_stamp("pose", stamp_s, self._pose_stamp)
+        if isinstance(status, Rejection):
+            return status
+        self._external_pose = True
+        self._integrate = False
+        self._pose = _Pose(stamp_s, float(p.x), float(p.y), yaw_from_quaternion(q))
+        self._pose_stamp = stamp_s
+        return status
+
+    def _advance_integrated(self, twist: _Twist) -> None:
+        prev = self._pose
+        if prev is None:
+            self._pose = _Pose(twist.stamp_s, 0.0, 0.0, 0.0)
+            return
+        last = self._twist or twist
+        dt = max(0.0, twist.stamp_s - prev.stamp_s)
+        yaw_mid = prev.yaw_rad + 0.5 * last.yaw_rate_rad_s * dt
+        c, s = math.cos(yaw_mid), math.sin(yaw_mid)
+        self._pose = _Pose(
+            twist.stamp_s,
+            prev.x_m + (c * last.vx_m_s - s * last.vy_m_s) * dt,
+            prev.y_m + (s * last.vx_m_s + c * last.vy_m_s) * dt,
+            prev.yaw_rad + last.yaw_rate_rad_s * dt,
+        )
+
+    # --- queries ---------------------------------------------------------------------
+    @property
+    def integrating_twist(self) -> bool:
+        """True when the pose comes from integrating the odometry twist."""
+        return self._integrate
+
+    def input_age_s(self, now_s: float) -> float:
+        """Age of the oldest of the needed inputs (joints, twist, pose) at ``now_s`` [s]."""
+        stamps = [self._joint_stamp, self._odom_stamp, self._pose.stamp_s if self._pose else None]
+        if any(s is None for s in stamps):
+            return math.inf
+        return now_s - min(stamps)  # type: ignore[type-var]
+
+    def missing_wheels(self) -> list[str]:
+        """Configured wheels whose spin joint has not been seen."""
+        return [w for w, seen in zip(self.params.wheel_names, self._seen_spin) if not seen]
+
+    def wheel_states(self, now_s: float) -> WheelStates | None:
+        """
+        Wheel states at ``now_s``: the newest pose advanced by the newest twist.
+
+        Returns None until joints, twist and pose have all arrived.
+        """
+        if self._pose is None or self._twist is None or self._joint_stamp is None:
+            return None
+        tw = self._twist
+        dt = max(0.0, now_s - self._pose.stamp_s)
+        yaw = self._pose.yaw_rad + tw.yaw_rate_rad_s * dt
+        yaw_mid = self._pose.yaw_rad + 0.5 * tw.yaw_rate_rad_s * dt
+        c, s = math.cos(yaw_mid), math.sin(yaw_mid)
+        return wheel_states_from_vehicle(
+            self.params,
+            x_m=self._pose.x_m + (c * tw.vx_m_s - s * tw.vy_m_s) * dt,
+            y_m=self._pose.y_m + (s * tw.vx_m_s + c * tw.vy_m_s) * dt,
+            yaw_rad=yaw,
+            vx_m_s=tw.vx_m_s,
+            vy_m_s=tw.vy_m_s,
+            yaw_rate_rad_s=tw.yaw_rate_rad_s,
+            spin_rad_s=self._spin.copy(),
+            steer_rad=self._steer.copy(),
+        )
+
+    def vehicle_pose(self) -> tuple[float, float, float] | None:
+        """Newest (x, y, yaw) of the vehicle base, or None."""
+        return None if self._pose is None else (self._pose.x_m, self._pose.y_m, self._pose.yaw_rad)
+
+
+# --- outputs -------------------------------------------------------------------------

@@ -1,0 +1,1 @@
+"""Parameters schema, soil grid storage and the terrain model."""

@@ -1,0 +1,1 @@
+"""Demo scenarios, the demo vehicle and the main-job demo."""

@@ -1,0 +1,1 @@
+"""Result log, summary, CSV and plots of a run (matplotlib only here, imported lazily)."""
