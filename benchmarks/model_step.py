@@ -20,7 +20,8 @@ import time
 import numpy as np
 
 from terrain_soil import physics
-from terrain_soil.core.model import TerrainModel, wheel_states_from_vehicle
+from terrain_soil.core.model import TerrainModel
+from terrain_soil.core.vehicle import wheel_states_from_vehicle
 
 SPEED_M_S = 3.0
 RADIUS_M = 30.0
@@ -35,8 +36,7 @@ def drive(model: TerrainModel, steps: int) -> tuple[np.ndarray, np.ndarray, obje
     shared virtual machine the CPU time leaves out what other guests took.
     """
     p = model.params
-    rolling_radius = p.tire_radius_m - p["vehicle.tire_deflection_m"]
-    spin = np.full(len(p.wheel_names), SPEED_M_S * 1.05 / rolling_radius)
+    spin = np.full(len(p.wheel_names), SPEED_M_S * 1.05 / model.rolling_radius_m)
     yaw_rate = SPEED_M_S / RADIUS_M
     times = np.empty(steps)
     cpu = np.empty(steps)

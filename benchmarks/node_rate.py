@@ -50,8 +50,8 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
 from terrain_soil.bridge.topics import load_topic_config
-from terrain_soil.core.model import WHEEL_FIELDS  # noqa: E402
 from terrain_soil.core.params import TerrainParams  # noqa: E402
+from terrain_soil.core.results import WHEEL_FIELDS  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 NODE_EXECUTABLE = Path(sys.executable).parent / "terrain_soil_node"
@@ -105,14 +105,14 @@ class Bench:
         self.node = node
         self.params = params
         self.inputs = inputs
-        self.joints = node.create_publisher(JointState, topics["inputs"]["joint_states"]["topic"],
+        self.joints = node.create_publisher(JointState, topics.joint_states.topic,
                                             qos_profile_sensor_data)
-        self.odom = node.create_publisher(Odometry, topics["inputs"]["odometry"]["topic"],
+        self.odom = node.create_publisher(Odometry, topics.odometry.topic,
                                           qos_profile_sensor_data)
         reliable = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
-        node.create_subscription(Float64MultiArray, topics["outputs"]["wheel_snapshot"]["topic"],
+        node.create_subscription(Float64MultiArray, topics.wheel_snapshot.topic,
                                  self._on_snapshot, reliable)
-        node.create_subscription(DiagnosticArray, topics["outputs"]["diagnostics"]["topic"],
+        node.create_subscription(DiagnosticArray, topics.diagnostics.topic,
                                  self._on_diagnostics, reliable)
         self.recording = False
         self.snapshots: list[tuple[float, float, float, bool]] = []

@@ -31,9 +31,12 @@ from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import Float64MultiArray, String
 
 from scripted_stryker import CircleDrive, drive_messages, odometry_msg
+from terrain_soil.bridge.messages import decode_vehicle_totals, decode_wheel_snapshot
+from terrain_soil.bridge.input_messages import pose_stamped_msg
 from terrain_soil.bridge.topics import load_topic_config
-from terrain_soil.core.model import VEHICLE_FIELDS, WHEEL_FIELDS
 from terrain_soil.core.params import TerrainParams
+from terrain_soil.core.results import VEHICLE_FIELDS, WHEEL_FIELDS
+from terrain_soil.ros.message_types import MESSAGE_TYPES
 
 REPO = Path(__file__).resolve().parents[1]
 #: The console script of the pip (editable) install, next to the test interpreter.
@@ -92,7 +95,7 @@ class Outputs:
 
     def total(self, name: str) -> np.ndarray:
         """One vehicle-totals field of every collected message."""
-        return np.array([row[1 + VEHICLE_FIELDS.index(name)] for row in self.totals])
+        return np.array([row[VEHICLE_FIELDS.index(name)] for row in self.totals])
 
     def diagnostic(self, name_suffix: str) -> tuple[int, str, dict[str, str]] | None:
         """(level, message, values) of the newest diagnostics entry whose name ends so."""
@@ -108,35 +111,33 @@ class OutputCollector:
     """Subscribes to every output of the node on ``node`` and keeps them in :attr:`out`."""
 
     def __init__(self, node: Node, wheel_names: Sequence[str]) -> None:
-        config = load_topic_config()["outputs"]
+        config = load_topic_config()
         reliable = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.out = Outputs()
         self._subs = [
-            node.create_subscription(Float64MultiArray, config["wheel_snapshot"]["topic"],
+            node.create_subscription(Float64MultiArray, config.wheel_snapshot.topic,
                                      self._on_snapshot, reliable),
-            node.create_subscription(Float64MultiArray, config["vehicle_totals"]["topic"],
-                                     lambda m: self.out.totals.append(np.asarray(m.data)), reliable),
-            node.create_subscription(DiagnosticArray, config["diagnostics"]["topic"],
+            node.create_subscription(Float64MultiArray, config.vehicle_totals.topic,
+                                     lambda m: self.out.totals.append(decode_vehicle_totals(m)[1]),
+                                     reliable),
+            node.create_subscription(DiagnosticArray, config.diagnostics.topic,
                                      self.out.diagnostics.append, reliable),
-            node.create_subscription(PointCloud2, config["soil_map"]["topic"],
+            node.create_subscription(PointCloud2, config.soil_map.topic,
                                      self.out.maps.append, reliable),
-            node.create_subscription(String, config["layout"]["topic"],
+            node.create_subscription(String, config.layout.topic,
                                      lambda m: self.out.layout.append(m.data), latched),
         ]
         for wheel in wheel_names:
             self.out.wrenches[wheel] = []
             self._subs.append(node.create_subscription(
-                WrenchStamped, config["wheel_wrench"]["topic"].format(wheel=wheel),
+                WrenchStamped, config.wheel_wrench.name(wheel=wheel),
                 self.out.wrenches[wheel].append, reliable))
 
     def _on_snapshot(self, msg: Float64MultiArray) -> None:
-        data = np.asarray(msg.data)
-        rows, cols = msg.layout.dim[0].size, msg.layout.dim[1].size
-        offset = msg.layout.data_offset
-        self.out.snapshots.append(Snapshot(time.monotonic(), float(data[0]),
-                                           data[offset:offset + rows * cols].reshape(rows, cols)))
+        time_s, table = decode_wheel_snapshot(msg)
+        self.out.snapshots.append(Snapshot(time.monotonic(), time_s, table))
 
 
 def call_service(executor: Executor, client: Any, request: Any, timeout_s: float = 10.0) -> Any:
@@ -241,13 +242,13 @@ class Vehicle:
 
     def __init__(self, node: Node, params: TerrainParams, drive: CircleDrive | None = None,
                  pose_topic: str = "", pose_offset_xy: tuple[float, float] = (0.0, 0.0)) -> None:
-        inputs = load_topic_config()["inputs"]
+        topics = load_topic_config()
         self.node = node
         self.params = params
         self.drive = drive or CircleDrive()
-        self.joints = node.create_publisher(JointState, inputs["joint_states"]["topic"],
+        self.joints = node.create_publisher(JointState, topics.joint_states.topic,
                                             qos_profile_sensor_data)
-        self.odom = node.create_publisher(Odometry, inputs["odometry"]["topic"],
+        self.odom = node.create_publisher(Odometry, topics.odometry.topic,
                                           qos_profile_sensor_data)
         self.pose = (node.create_publisher(PoseStamped, pose_topic, qos_profile_sensor_data)
                      if pose_topic else None)
@@ -278,12 +279,9 @@ class Vehicle:
         self.odom.publish(odom_msg)
         if self.pose is not None:
             x_m, y_m, yaw_rad = self.drive.pose(t_s)
-            pose = PoseStamped()
-            pose.header = odom_msg.header
-            pose.pose.position.x = x_m + self.pose_offset_xy[0]
-            pose.pose.position.y = y_m + self.pose_offset_xy[1]
-            pose.pose.orientation.z, pose.pose.orientation.w = np.sin(yaw_rad / 2), np.cos(yaw_rad / 2)
-            self.pose.publish(pose)
+            self.pose.publish(pose_stamped_msg(
+                MESSAGE_TYPES, stamp_s,
+                (x_m + self.pose_offset_xy[0], y_m + self.pose_offset_xy[1], yaw_rad), "odom"))
         self.last_stamp_s = stamp_s
 
     def drive_for(self, executor: Executor, duration_s: float, period_s: float = 0.01,

@@ -24,16 +24,18 @@ from dataclasses import dataclass
 
 import numpy as np
 import rclpy
-from builtin_interfaces.msg import Time
 from nav_msgs.msg import Odometry
 from numpy.typing import NDArray
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 
-from terrain_soil.bridge.messages import s_to_stamp
+from terrain_soil.bridge import input_messages
 from terrain_soil.bridge.topics import load_topic_config
-from terrain_soil.core.model import StepResult, TerrainModel, WheelStates, wheel_states_from_vehicle
+from terrain_soil.core.model import TerrainModel
 from terrain_soil.core.params import TerrainParams
+from terrain_soil.core.results import StepResult
+from terrain_soil.core.vehicle import wheel_states_from_vehicle, WheelStates
+from terrain_soil.ros.message_types import MESSAGE_TYPES
 
 
 @dataclass(frozen=True)
@@ -97,38 +99,20 @@ def reference_run(params: TerrainParams, drive: CircleDrive, duration_s: float,
     return [model.step(dt_s, drive.wheel_states(params, (k + 1) * dt_s)) for k in range(steps)]
 
 
-# --- messages ----------------------------------------------------------------------------
-def _stamp(time_s: float) -> Time:
-    sec, nanosec = s_to_stamp(time_s)
-    return Time(sec=sec, nanosec=nanosec)
-
-
+# --- messages (the package's input builders with rclpy's classes) ----------------------------
 def joint_state_msg(params: TerrainParams, spin_rad_s: Sequence[float], stamp_s: float,
                     *, extra_joints: Sequence[str] = ()) -> JointState:
     """A JointState with the spin joints of ``params`` (plus zero-valued ``extra_joints``)."""
     names = list(params["vehicle.spin_joint_names"]) + list(extra_joints)
-    velocity = [float(v) for v in spin_rad_s] + [0.0] * len(extra_joints)
-    msg = JointState(name=names, position=[0.0] * len(names), velocity=velocity)
-    msg.header.stamp = _stamp(stamp_s)
-    return msg
+    velocity = np.concatenate((np.asarray(spin_rad_s, dtype=float), np.zeros(len(extra_joints))))
+    return input_messages.joint_state_msg(MESSAGE_TYPES, stamp_s, names, np.zeros(len(names)),
+                                          velocity)
 
 
 def odometry_msg(pose: tuple[float, float, float] | None, twist: tuple[float, float, float],
                  stamp_s: float, *, frame_id: str = "odom") -> Odometry:
     """An Odometry with a planar pose (None: all-zero pose, twist-only) and body twist."""
-    msg = Odometry()
-    msg.header.stamp = _stamp(stamp_s)
-    msg.header.frame_id = frame_id
-    msg.child_frame_id = "base_link"
-    if pose is not None:
-        msg.pose.pose.position.x, msg.pose.pose.position.y = pose[0], pose[1]
-        msg.pose.pose.orientation.z = math.sin(0.5 * pose[2])
-        msg.pose.pose.orientation.w = math.cos(0.5 * pose[2])
-    else:
-        msg.pose.pose.orientation.w = 0.0
-    msg.twist.twist.linear.x, msg.twist.twist.linear.y = twist[0], twist[1]
-    msg.twist.twist.angular.z = twist[2]
-    return msg
+    return input_messages.odometry_msg(MESSAGE_TYPES, stamp_s, pose, twist, frame_id=frame_id)
 
 
 def drive_messages(params: TerrainParams, drive: CircleDrive, t_s: float,
@@ -155,11 +139,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     params = (TerrainParams.from_yaml(args.params_file) if args.params_file
               else TerrainParams.from_mapping())
     drive = CircleDrive(speed_m_s=args.speed_m_s, radius_m=args.radius_m, slip=args.slip)
-    topics = load_topic_config()["inputs"]
+    topics = load_topic_config()
     rclpy.init(args=["scripted_stryker"])
     node = rclpy.create_node("scripted_stryker")
-    joints = node.create_publisher(JointState, topics["joint_states"]["topic"], qos_profile_sensor_data)
-    odom = node.create_publisher(Odometry, topics["odometry"]["topic"], qos_profile_sensor_data)
+    joints = node.create_publisher(JointState, topics.joint_states.topic, qos_profile_sensor_data)
+    odom = node.create_publisher(Odometry, topics.odometry.topic, qos_profile_sensor_data)
     try:
         deadline = time.monotonic() + args.wait_s
         while joints.get_subscription_count() == 0 or odom.get_subscription_count() == 0:

@@ -18,13 +18,20 @@ import yaml
 from numpy.testing import assert_allclose
 from rosbags.rosbag2 import StoragePlugin, Writer
 
-from terrain_soil.bag.evaluate import BackgroundBagWriter, OutputBagWriter, _Progress, bag_topics, evaluate_bag, iter_messages, jazzy_typestore, log_from_output_messages, message_types, read_output_bag
+from terrain_soil.bag.cli import main
+from terrain_soil.bag.evaluate import _Progress, evaluate_bag
+from terrain_soil.bag.reader import bag_topics, iter_messages, read_bag_metadata, read_output_bag
+from terrain_soil.bag.typestore import jazzy_typestore, message_types
+from terrain_soil.bag.writer import BackgroundBagWriter, OutputBagWriter, write_input_bag
 from terrain_soil.bridge.loop import wrench_wheels
 from terrain_soil.bridge.soil_map import SoilMapJob
-from terrain_soil.bag.evaluate import CSV_COLUMNS, main, write_input_bag
-from terrain_soil.core.model import WHEEL_FIELDS, TerrainModel, wheel_states_from_vehicle
+from terrain_soil.core.model import TerrainModel
 from terrain_soil.core.params import TerrainParams
+from terrain_soil.core.results import WHEEL_FIELDS
+from terrain_soil.core.vehicle import wheel_states_from_vehicle
 from terrain_soil.demo.scenarios import get_scenario, run_scenario
+from terrain_soil.report.log import log_from_output_messages
+from terrain_soil.report.wheels_csv import CSV_COLUMNS
 
 REAL_BAG = Path(__file__).resolve().parents[2] / "shared" / "data" / "bags" / "gazebo_skid4_joint_states"
 SKID4_PARAMS = Path(__file__).resolve().parent / "data" / "skid4.yaml"
@@ -142,10 +149,9 @@ def test_output_bag_has_node_topics_and_layout(clean: dict, params: TerrainParam
     log = log_from_output_messages(params.wheel_names, messages["/terrain_soil/wheels/snapshot"],
                                             messages["/terrain_soil/vehicle"])
     assert_allclose(log.arrays()["table"], clean["result"].log.arrays()["table"], rtol=0, atol=0)
-    meta = yaml.safe_load((clean["out"] / "outputs" / "metadata.yaml").read_text())
-    info = meta["rosbag2_bagfile_information"]
-    assert info["storage_identifier"] == "mcap"
-    assert info["message_count"] == sum(len(v) for v in messages.values())
+    meta = read_bag_metadata(clean["out"] / "outputs")
+    assert meta.storage == "mcap"
+    assert meta.message_count == sum(len(v) for v in messages.values())
 
 
 def test_sqlite3_storage_gives_the_same_results(tmp_path: Path, clean: dict, params: TerrainParams,
@@ -414,7 +420,12 @@ def test_truncated_bag_is_refused(tmp_path: Path, params: TerrainParams, params_
     data = data_file.read_bytes()
     data_file.write_bytes(data[: len(data) // 2])
     line = _refused(capsys, bag, params_file, tmp_path / "out")
-    assert str(bag) in line
+    assert line.startswith(f"terrain-soil-eval: error: {bag} ")
+    assert "truncated or corrupt" in line
+    # What the bag should hold, from its metadata.yaml or its readable part.
+    assert "/joint_states (sensor_msgs/msg/JointState" in line
+    assert "/odom (nav_msgs/msg/Odometry" in line
+    assert not (tmp_path / "out").exists()
 
 
 def test_not_a_bag_is_refused(tmp_path: Path, params_file: Path, capsys) -> None:
@@ -450,7 +461,7 @@ def test_real_recording_without_odometry_is_refused(tmp_path: Path, capsys) -> N
 def test_real_recording_joint_states_are_read(tmp_path: Path) -> None:
     """Its JointState stream decodes; wheel joints are found among the arm joints."""
     params = TerrainParams.from_yaml(SKID4_PARAMS)
-    from terrain_soil.bridge.inputs import InputTracker
+    from terrain_soil.bridge.inputs import InputStatus, InputTracker
 
     tracker = InputTracker(params)
     topics = bag_topics(REAL_BAG)
@@ -459,7 +470,7 @@ def test_real_recording_joint_states_are_read(tmp_path: Path) -> None:
     store = jazzy_typestore()
     for _, msgtype, _, raw in iter_messages(REAL_BAG, ["/joint_states"]):
         msg = store.deserialize_cdr(raw, msgtype)
-        assert tracker.add_joint_state(msg, decoded * 0.05 + 1.0) == "ok"
+        assert tracker.add_joint_state(msg, decoded * 0.05 + 1.0) is InputStatus.OK
         decoded += 1
     assert decoded == 1866
     assert tracker.missing_wheels() == []

@@ -4,21 +4,24 @@ The colcon install of terrain_soil: its layout, and the installed node runs and 
 ``colcon build`` (from the venv) builds the source tree into a temporary
 build/install base; the installed executable is then started as ``ros2 run``
 would start it, after sourcing ``install/setup.bash``. Deselect with
-``-m "not colcon"``. The launch file is checked as Python only: launch_ros is
-not installable here.
+``-m "not colcon"``. launch and launch_ros are not installable from PyPI: the
+launch file runs against stand-ins of them, and its node, executable and default
+parameters file are checked against the install.
 """
 
 from __future__ import annotations
 
-import ast
+import importlib.util
 import os
 import shlex
 import subprocess
 import sys
+import types
 from pathlib import Path
 
 import pytest
 import rclpy
+import yaml
 from rclpy.executors import SingleThreadedExecutor
 
 from ros_test_utils import REPO, OutputCollector, fresh_context, spin_until, start_process
@@ -87,18 +90,161 @@ def test_installed_node_starts_and_publishes(install: Path) -> None:
     assert "Traceback" not in stderr
 
 
-def test_launch_file_is_valid_and_starts_the_node_with_the_stryker_params() -> None:
-    source = LAUNCH_FILE.read_text()
-    tree = ast.parse(source, filename=str(LAUNCH_FILE))
-    functions = {n.name for n in tree.body if isinstance(n, ast.FunctionDef)}
-    assert "generate_launch_description" in functions
-    keywords = {kw.arg: kw.value for node in ast.walk(tree) if isinstance(node, ast.Call)
-                and getattr(node.func, "id", "") == "Node" for kw in node.keywords}
-    assert ast.literal_eval(keywords["package"]) == "terrain_soil"
-    assert ast.literal_eval(keywords["executable"]) == "terrain_soil_node"
-    assert ast.literal_eval(keywords["name"]) == "terrain_soil"
-    strings = {n.value for n in ast.walk(tree)
-               if isinstance(n, ast.Constant) and isinstance(n.value, str)}
-    assert {"config", "stryker_cl.yaml", "params_file", "use_sim_time"} <= strings
-    imports = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)}
-    assert {"launch", "launch_ros.actions"} <= imports
+# --- the launch file, run against stand-ins of launch and launch_ros ------------------------
+
+class _LaunchDescription:
+    """Stand-in of launch.LaunchDescription."""
+
+    def __init__(self, initial_entities=None, *, deprecated_reason=None):
+        self.entities = list(initial_entities or [])
+
+
+class _DeclareLaunchArgument:
+    """Stand-in of launch.actions.DeclareLaunchArgument."""
+
+    def __init__(self, name, *, default_value=None, description=None, choices=None,
+                 condition=None):
+        self.name, self.default_value, self.description = name, default_value, description
+
+
+class _LaunchConfiguration:
+    """Stand-in of launch.substitutions.LaunchConfiguration."""
+
+    def __init__(self, variable_name, *, default=None):
+        self.variable_name, self.default = variable_name, default
+
+
+class _PathJoinSubstitution:
+    """Stand-in of launch.substitutions.PathJoinSubstitution."""
+
+    def __init__(self, substitutions):
+        self.substitutions = list(substitutions)
+
+
+class _FindPackageShare:
+    """Stand-in of launch_ros.substitutions.FindPackageShare."""
+
+    def __init__(self, package):
+        self.package = package
+
+
+class _ParameterValue:
+    """Stand-in of launch_ros.parameter_descriptions.ParameterValue."""
+
+    def __init__(self, value, *, value_type=None):
+        self.value, self.value_type = value, value_type
+
+
+#: The keyword arguments launch_ros's Node takes, its own and those it passes to ExecuteProcess.
+_NODE_KWARGS = {
+    "executable", "package", "name", "namespace", "exec_name", "parameters", "remappings",
+    "ros_arguments", "arguments", "output", "emulate_tty", "respawn", "respawn_delay", "env",
+    "additional_env", "cwd", "prefix", "shell", "sigterm_timeout", "sigkill_timeout",
+    "on_exit", "log_cmd", "cached_output", "condition",
+}
+
+
+class _Node:
+    """Stand-in of launch_ros.actions.Node."""
+
+    def __init__(self, **kwargs):
+        unknown = set(kwargs) - _NODE_KWARGS
+        assert not unknown, f"launch_ros.actions.Node takes no {sorted(unknown)}"
+        assert "executable" in kwargs, "launch_ros.actions.Node needs executable="
+        self.kwargs = kwargs
+
+
+def _stand_in_launch(monkeypatch: pytest.MonkeyPatch) -> None:
+    """
+    Put recording stand-ins of launch and launch_ros in ``sys.modules`` for one test.
+
+    They take the arguments of the real classes (same names, same keyword-only ones), so a
+    misspelt keyword fails here as it would under ``ros2 launch``. launch is not on PyPI;
+    the stand-ins replace it even where it is installed, so every machine checks the same.
+    """
+    modules = {
+        "launch": {"LaunchDescription": _LaunchDescription},
+        "launch.actions": {"DeclareLaunchArgument": _DeclareLaunchArgument},
+        "launch.substitutions": {"LaunchConfiguration": _LaunchConfiguration,
+                                 "PathJoinSubstitution": _PathJoinSubstitution},
+        "launch_ros": {},
+        "launch_ros.actions": {"Node": _Node},
+        "launch_ros.parameter_descriptions": {"ParameterValue": _ParameterValue},
+        "launch_ros.substitutions": {"FindPackageShare": _FindPackageShare},
+    }
+    for name, attributes in modules.items():
+        module = types.ModuleType(name)
+        module.__dict__.update(attributes)
+        module.__path__ = []  # a package, so that its submodules import
+        monkeypatch.setitem(sys.modules, name, module)
+
+
+def _perform(value, arguments: dict[str, str], shares: dict[str, Path]):
+    """Resolve a launch argument value or a node parameter as ``ros2 launch`` does."""
+    if value is None or isinstance(value, (bool, int, float)):
+        return value
+    if isinstance(value, (list, tuple)):
+        return "".join(str(_perform(v, arguments, shares)) for v in value)
+    if isinstance(value, dict):
+        return {k: _perform(v, arguments, shares) for k, v in value.items()}
+    if isinstance(value, str):
+        return value
+    if isinstance(value, _LaunchConfiguration):
+        return arguments[value.variable_name]
+    if isinstance(value, _FindPackageShare):
+        return str(shares[value.package])
+    if isinstance(value, _PathJoinSubstitution):
+        return os.path.join(*(str(_perform(v, arguments, shares)) for v in value.substitutions))
+    if isinstance(value, _ParameterValue):
+        text = _perform(value.value, arguments, shares)
+        if value.value_type is str:
+            return text
+        typed = yaml.safe_load(text)  # as launch_ros reads a value of another or no type
+        if value.value_type is None:
+            return typed
+        assert type(typed) is value.value_type, (text, value.value_type)
+        return typed
+    raise AssertionError(f"unexpected launch value {value!r}")
+
+
+def _launched_node(install: Path, monkeypatch: pytest.MonkeyPatch, **overrides: str):
+    """Run the launch file: its Node action, and the node's parameters resolved."""
+    _stand_in_launch(monkeypatch)
+    spec = importlib.util.spec_from_file_location("terrain_soil_launch_file", LAUNCH_FILE)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    description = module.generate_launch_description()
+    assert isinstance(description, _LaunchDescription)
+    declared = [e for e in description.entities if isinstance(e, _DeclareLaunchArgument)]
+    nodes = [e for e in description.entities if isinstance(e, _Node)]
+    assert len(nodes) == 1 and len(declared) + 1 == len(description.entities)
+    assert [a.name for a in declared] == ["params_file", "use_sim_time"]
+    assert all(a.description for a in declared)
+    shares = {"terrain_soil": install / "terrain_soil" / "share" / "terrain_soil"}
+    arguments = {a.name: _perform(a.default_value, {}, shares) for a in declared}
+    assert set(overrides) <= set(arguments), overrides
+    arguments.update(overrides)
+    node = nodes[0].kwargs
+    return node, [_perform(p, arguments, shares) for p in node["parameters"]]
+
+
+@pytest.mark.colcon
+def test_launch_file_is_valid_and_starts_the_node_with_the_stryker_params(
+        install: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    prefix = install / "terrain_soil"
+    node, parameters = _launched_node(install, monkeypatch)
+    assert (node["package"], node["executable"], node["name"]) == (
+        "terrain_soil", "terrain_soil_node", "terrain_soil")
+    # ros2 launch runs <prefix>/lib/<package>/<executable>.
+    assert (prefix / "lib" / node["package"] / node["executable"]).is_file()
+    # Defaults: the installed Stryker-on-CL parameters, the system clock.
+    installed = prefix / "share" / "terrain_soil" / "config" / "stryker_cl.yaml"
+    assert parameters == [str(installed), {"use_sim_time": False}]
+    assert installed.read_text() == (REPO / "config" / "stryker_cl.yaml").read_text()
+    # The parameters file is for a node of the name the launch file gives it.
+    assert list(yaml.safe_load(installed.read_text())) == [node["name"]]
+    TerrainParams.from_yaml(installed)
+
+    _, parameters = _launched_node(install, monkeypatch, params_file="/tmp/mine.yaml",
+                                   use_sim_time="true")
+    assert parameters == ["/tmp/mine.yaml", {"use_sim_time": True}]

@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from terrain_soil.bag.evaluate import bag_topics, evaluate_bag, read_output_bag
+from terrain_soil.bag.evaluate import evaluate_bag
+from terrain_soil.bag.reader import bag_topics, read_output_bag
 from terrain_soil.core.params import TerrainParams
 from terrain_soil.demo.scenarios import (
     DEFAULT_SCENARIO,

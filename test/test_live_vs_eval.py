@@ -18,7 +18,11 @@ from pathlib import Path
 
 from numpy.testing import assert_allclose
 
-from terrain_soil.bag.evaluate import evaluate_bag, log_from_output_messages, read_output_bag, summarize, write_input_bag
+from terrain_soil.bag.evaluate import evaluate_bag
+from terrain_soil.bag.reader import read_output_bag
+from terrain_soil.bag.writer import write_input_bag
+from terrain_soil.report.log import log_from_output_messages
+from terrain_soil.report.summary import summarize
 from terrain_soil.ros.env import loopback_env, reserve_domain_id
 from terrain_soil.core.params import TerrainParams
 from terrain_soil.demo.scenarios import get_scenario, run_scenario

@@ -8,16 +8,13 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from terrain_soil.core.model import (
-    MECHANISMS,
-    WHEEL_FIELDS,
-    ModelError,
-    TerrainModel,
-    WheelStates,
-    wheel_states_from_vehicle,
-)
-from terrain_soil.core.params import ParamError, TerrainParams
+from terrain_soil import physics
 from terrain_soil.core.grid import SoilStateError
+from terrain_soil.core.model import ModelError, TerrainModel
+from terrain_soil.core.params import ParamError, TerrainParams
+from terrain_soil.core.results import MECHANISMS, WHEEL_FIELDS
+from terrain_soil.core.stencil import HEADING_BIN_RAD, LENGTH_QUANTUM_M, StencilSet
+from terrain_soil.core.vehicle import wheel_states_from_vehicle, WheelStates
 
 ROLLING_SLIP = 1.05
 
@@ -37,11 +34,14 @@ def single_wheel_params(**extra):
 
 
 def drive_straight(model, *, heading_rad=0.0, speed_m_s=3.0, seconds=1.0, dt_s=0.005,
-                   start=(0.0, 0.0), yaw_rate_rad_s=0.0):
-    """Drive the model's vehicle from ``start``; return the list of results."""
+                   start=(0.0, 0.0), yaw_rate_rad_s=0.0, wheel_states=None):
+    """
+    Drive the model's vehicle from ``start``; return the list of results.
+
+    The wheel states of every step are appended to ``wheel_states`` when given.
+    """
     p = model.params
-    rolling = p.tire_radius_m - p["vehicle.tire_deflection_m"]
-    spin = np.full(len(p.wheel_names), speed_m_s * ROLLING_SLIP / rolling)
+    spin = np.full(len(p.wheel_names), speed_m_s * ROLLING_SLIP / model.rolling_radius_m)
     results = []
     yaw = heading_rad
     x, y = start
@@ -50,6 +50,8 @@ def drive_straight(model, *, heading_rad=0.0, speed_m_s=3.0, seconds=1.0, dt_s=0
                                            vy_m_s=0.0, yaw_rate_rad_s=yaw_rate_rad_s,
                                            spin_rad_s=spin)
         results.append(model.step(dt_s, wheels))
+        if wheel_states is not None:
+            wheel_states.append(wheels)
         x += speed_m_s * math.cos(yaw + 0.5 * yaw_rate_rad_s * dt_s) * dt_s
         y += speed_m_s * math.sin(yaw + 0.5 * yaw_rate_rad_s * dt_s) * dt_s
         yaw += yaw_rate_rad_s * dt_s
@@ -101,16 +103,66 @@ def test_energy_is_the_time_integral_of_power(stryker_drive):
         assert_allclose(r.power_w, sum(getattr(r, f"power_{m}_w") for m in MECHANISMS))
 
 
-def test_mass_is_conserved_in_every_column(stryker_drive):
-    model, _ = stryker_drive
-    grid = model.grid
-    mass = grid.column_mass_kg()
-    expected = grid.initial_density_kg_m3 * grid.layer_bottoms_m[-1] * grid.column_area_m2
-    assert_allclose(mass, expected, rtol=1e-12)
-    # And the soil really was compressed somewhere: thickness went into density.
+def _anchor_cells(grid, layer):
+    """Return the cells of one layer in the allocated columns: (x, y, density, cell size)."""
     cols = grid.columns()
+    res = grid.resolution_m
+    level = int(grid.layer_level[layer])
+    cx = np.floor(cols["x_m"] / res).astype(np.int64) >> level
+    cy = np.floor(cols["y_m"] / res).astype(np.int64) >> level
+    # Every column of a coarse cell reads the same element; keep one per cell.
+    _, first = np.unique(np.stack([cx, cy]), axis=1, return_index=True)
+    return cx[first], cy[first], cols["density_kg_m3"][first, layer], res * 2**level
+
+
+def test_sinkage_is_the_mass_kept_compression_of_the_stored_soil():
+    """
+    The reported sinkage is the compression of the stored soil under each patch.
+
+    Each layer keeps its mass (h = h0 rho0 / rho), so a wheel sinks by the compression of
+    the soil under it. Read back from the grid's stored densities, the sum over layers of
+    the coverage-weighted h0 (1 - rho0 / rho) under each patch equals the sinkage the model
+    reported: the elements the step compacted are the ones the sinkage was read from and
+    the grid's columns show (coarse cells included), and soil beyond reach is untouched.
+    """
+    model = TerrainModel()
+    states = []
+    results = drive_straight(model, seconds=1.0, dt_s=0.01, heading_rad=math.radians(37.0),
+                             yaw_rate_rad_s=0.2, wheel_states=states)
+    grid, p = model.grid, model.params
+    rho0 = grid.initial_density_kg_m3
+    wheels = states[-1]
+    # The last step's patches come from the sinkage before it.
+    length, offset = physics.contact_patch(results[-2].sinkage_m, p.tire_radius_m,
+                                           p["vehicle.tire_deflection_m"])
+    c, s = np.cos(wheels.heading_rad), np.sin(wheels.heading_rad)
+    centre_x, centre_y = wheels.x_m + offset * c, wheels.y_m + offset * s
+    half_b = 0.5 * p["vehicle.tire_width_m"]
+    expected = np.zeros(len(p.wheel_names))
+    for k in range(grid.n_layers):
+        cx, cy, rho, cell = _anchor_cells(grid, k)
+        compression = grid.layer_thickness_m[k] * (1.0 - rho0 / rho)
+        for w in range(len(expected)):
+            ex, ey = (cx + 0.5) * cell - centre_x[w], (cy + 0.5) * cell - centre_y[w]
+            xi, eta = c[w] * ex + s[w] * ey, c[w] * ey - s[w] * ex
+            cover = (np.clip(0.5 + (0.5 * length[w] - np.abs(xi)) / cell, 0.0, 1.0)
+                     * np.clip(0.5 + (half_b - np.abs(eta)) / cell, 0.0, 1.0))
+            expected[w] += (cover * compression).sum() / cover.sum()
+    assert (expected > 0.005).all()
+    assert_allclose(results[-1].sinkage_m, expected, rtol=1e-5)
+
+    # Soil more than 1.2 m from every wheel centre of every step was never written.
+    path_x = np.concatenate([w.x_m for w in states])
+    path_y = np.concatenate([w.y_m for w in states])
+    cols = grid.columns()
+    gap = np.full(len(cols["x_m"]), np.inf)
+    for x, y in zip(path_x, path_y):
+        gap = np.minimum(gap, np.hypot(cols["x_m"] - x, cols["y_m"] - y))
+    far = gap > 1.2
+    assert far.sum() > 1000
+    assert (cols["density_kg_m3"][far] == rho0).all()
     assert cols["rut_depth_m"].max() > 0.01
-    assert (cols["density_kg_m3"] >= grid.initial_density_kg_m3 - 1e-9).all()
+    assert (cols["density_kg_m3"] >= rho0 - 1e-9).all()
 
 
 def test_memory_grows_with_area_driven_not_world_extent():
@@ -149,7 +201,7 @@ def test_rotation_invariance_37_degrees():
     straight = drive_straight(TerrainModel(), seconds=1.5, dt_s=0.01, heading_rad=0.0)
     turned = drive_straight(TerrainModel(), seconds=1.5, dt_s=0.01,
                             heading_rad=math.radians(37.0))
-    rolling = TerrainModel().params.tire_radius_m - TerrainModel().params["vehicle.tire_deflection_m"]
+    rolling = TerrainModel().rolling_radius_m
     for name in ("sinkage_m", "torque_n_m", "power_compaction_w", "force_z_n"):
         assert_allclose(mean_of(turned, name), mean_of(straight, name), rtol=0.03)
     thrust_a = mean_of(straight, "torque_n_m") / rolling
@@ -190,7 +242,7 @@ def test_turning_reports_speed_limit_and_lateral_force():
     assert_allclose(last.turn_radius_m, 30.0, rtol=0.05)
     assert 3.0 < last.max_turning_speed_m_s < 27.0
     assert 0.0 < last.slide_out_margin < 1.0
-    demand = 169e3 / 8 * 3.0 * 0.1 / 9.80665
+    demand = 169e3 / 8 * 3.0 * 0.1 / physics.STANDARD_GRAVITY_M_S2
     assert_allclose(np.abs(last.force_y_n).mean(), demand, rtol=0.1)
     assert (last.lateral_displacement_m > 0).all()
     assert (last.power_lateral_bulldozing_w > 0).all()
@@ -245,11 +297,30 @@ def test_parameter_update_keeps_ruts_and_refuses_structural():
     assert model.params["soil.friction_angle_deg"] == 17.0
 
 
-def test_cohesion_changes_the_forces():
-    soft = drive_straight(TerrainModel(single_wheel_params(**{"soil.cohesion_kpa": 5.0})),
-                          seconds=0.5)[-1]
-    firm = drive_straight(TerrainModel(single_wheel_params()), seconds=0.5)[-1]
-    assert abs(firm.force_x_n[0]) != pytest.approx(abs(soft.force_x_n[0]), rel=0.01)
+def test_cohesion_raises_thrust_and_lateral_capacity():
+    """
+    More cohesion, more shear strength: more thrust, more lateral capacity.
+
+    At the same slip the thrust grows with the shear capacity c A + W tan(phi) (Eq. 4); in
+    a turn the lateral capacity (shear plus rut-wall bulldozing, Eq. 5) and with it the
+    slide-out speed and margin grow, and the lateral displacement shrinks.
+    """
+    def run(cohesion_kpa):
+        model = TerrainModel(single_wheel_params(**{"soil.cohesion_kpa": cohesion_kpa}))
+        last = drive_straight(model, seconds=0.5, yaw_rate_rad_s=0.1)[-1]
+        p = model.params
+        area = last.contact_length_m * p["vehicle.tire_width_m"]
+        capacity = p.cohesion_pa * area + p.wheel_load_n * math.tan(p.friction_angle_rad)
+        return last, last.torque_n_m / model.rolling_radius_m, capacity
+
+    soft, soft_thrust, soft_capacity = run(5.0)
+    firm, firm_thrust, firm_capacity = run(27.4)
+    assert (firm_thrust > 1.3 * soft_thrust).all()
+    # The same slip mobilizes the same share of the capacity.
+    assert_allclose(firm_thrust / firm_capacity, soft_thrust / soft_capacity, rtol=0.02)
+    assert firm.max_turning_speed_m_s > soft.max_turning_speed_m_s
+    assert firm.slide_out_margin > soft.slide_out_margin
+    assert (np.abs(firm.lateral_displacement_m) < np.abs(soft.lateral_displacement_m)).all()
 
 
 def test_bad_steps_raise_model_error_and_change_nothing():
@@ -289,15 +360,14 @@ def test_stencil_holds_every_cell_in_reach():
     reach = model.params["grid.reach_depth_ratio"]
     half_b = 0.5 * model.params["vehicle.tire_width_m"]
     rng = np.random.default_rng(3)
-    bin_rad = math.radians(5.0)
     for heading_bin, length_bin in [(0, 30), (7, 33), (20, 40), (35, 28)]:
-        st = model._stencil(heading_bin, length_bin)
+        st = model.stencils.stencil(heading_bin, length_bin)
         valid = st.fields["valid"] > 0
         have = set(zip(st.fields["layer"][valid].tolist(), st.fields["dx"][valid].tolist(),
                        st.fields["dy"][valid].tolist()))
-        half_l = 0.5 * length_bin * 0.02
+        half_l = 0.5 * length_bin * LENGTH_QUANTUM_M
         for _ in range(20):
-            heading = (heading_bin + rng.uniform()) * bin_rad
+            heading = (heading_bin + rng.uniform()) * HEADING_BIN_RAD
             c, s = math.cos(heading), math.sin(heading)
             for k, (depth, cell) in enumerate(zip(grid.layer_depth_m, grid.layer_cell_m)):
                 # Patch centre anywhere in its cell of this layer, relative to that cell's centre.
@@ -319,7 +389,7 @@ def test_stencil_elements_are_distinct_and_shared_where_stencils_overlap():
     also across tiles and where two wheels' stencils overlap."""
     model = TerrainModel()
     grid = model.grid
-    st = model._stencil_set(np.array([3, 3]), np.array([30, 31]))
+    st = model.stencils.stencil_set(np.array([3, 3]), np.array([30, 31]))
     # Two patches 0.3 m apart, across a tile corner far from the origin.
     tile = grid.tile_cells
     ccx = np.array([250_000 * tile - 3, 250_000 * tile + 3], dtype=np.int64)
@@ -344,14 +414,15 @@ def test_stencil_rows_replaced_in_place_equal_a_fresh_set():
     model = TerrainModel()
     # A turn and sinkage changes move every wheel through heading and length bins.
     drive_straight(model, seconds=1.5, dt_s=0.01, yaw_rate_rad_s=0.6)
-    stack = model._stack
-    fresh = type(stack)([model._stencil(h, k) for h, k in model._stack_keys], model.grid,
-                        stack.capacity)
+    stencils = model.stencils
+    stack = stencils.current
+    fresh = StencilSet([stencils.stencil(h, k) for h, k in stencils.current_bins],
+                       model.grid.n_layers, stack.capacity)
     for name in ("dx", "dy", "layer", "level", "depth_m", "offset_x_m", "offset_y_m", "valid",
                  "inv_cell_m", "near", "thickness_m", "volume_factor", "owner_layer",
                  "half_extent_cells", "near_patch"):
         assert np.array_equal(getattr(stack, name), getattr(fresh, name)), name
-    assert model._stack_version > 1
+    assert stencils.version > 1
 
 
 def test_columns_read_relaxed_without_changing_the_state():

@@ -31,9 +31,10 @@ from ros_test_utils import (PARAMS_FILE, OutputCollector, Outputs, Vehicle, fres
                             spin_for, spin_until, trigger)
 from scripted_stryker import joint_state_msg, odometry_msg
 from terrain_soil.bridge.messages import layout_yaml, snapshot_layout
-from terrain_soil.bridge.topics import load_topic_config
-from terrain_soil.core.model import WHEEL_FIELDS, ModelError, TerrainModel
-from terrain_soil.ros.node import SOIL_STATE_FILE_DEFAULT, TerrainSoilNode
+from terrain_soil.bridge.topics import TopicConfig, load_topic_config
+from terrain_soil.core.model import ModelError, TerrainModel
+from terrain_soil.core.results import WHEEL_FIELDS
+from terrain_soil.ros.node import TerrainSoilNode
 from terrain_soil.core.params import SCHEMA, ParamError, TerrainParams, default_values, load_yaml, params_yaml
 
 # A coarse grid keeps the model step near 1 ms, so the tests stay cheap; results
@@ -76,7 +77,7 @@ class Harness:
 
 @contextmanager
 def running(overrides: dict[str, Any] | None = None, *, args: list[str] | None = None,
-            topic_config: dict[str, Any] | None = None, pose_topic: str = "",
+            topic_config: TopicConfig | None = None, pose_topic: str = "",
             pose_offset_xy: tuple[float, float] = (0.0, 0.0)) -> Iterator[Harness]:
     """The node with ``FAST`` plus ``overrides`` in a context of its own, and a test node."""
     context = fresh_context(args)
@@ -123,8 +124,9 @@ def test_every_schema_parameter_is_declared_with_its_descriptor() -> None:
                 assert (d.integer_range[0].from_value, d.integer_range[0].to_value) == (
                     spec.min_value, spec.max_value)
         assert h.node.describe_parameter("soil_state_file").type == ParameterType.PARAMETER_STRING
-        assert h.node.get_parameter("soil_state_file").value == SOIL_STATE_FILE_DEFAULT
-        assert h.node.soil_state_path() == Path(SOIL_STATE_FILE_DEFAULT).expanduser()
+        default = next(spec.default for spec in SCHEMA if spec.name == "soil_state_file")
+        assert h.node.get_parameter("soil_state_file").value == default
+        assert h.node.soil_state_path() == Path(default).expanduser()
 
 
 def test_parameter_overrides_reach_the_model() -> None:
@@ -220,10 +222,9 @@ def test_parameters_it_does_not_own_pass() -> None:
 
 def test_update_rate_change_recreates_the_timer() -> None:
     with running({"wrench_rate_hz": 50.0}) as h:
-        old_timer = h.node._timer
+        assert h.node.timer_period_s != pytest.approx(0.004)
         (result,) = h.node.set_parameters([Parameter("update_rate_hz", value=250.0)])
         assert result.successful
-        assert h.node._timer is not old_timer
         assert h.node.timer_period_s == pytest.approx(0.004)
         h.wait_ticks(3)
         assert h.node.loop_stats.period_s == pytest.approx(0.004)
@@ -258,7 +259,7 @@ def test_layout_is_latched() -> None:
         wheels = h.node.model.wheel_names
         assert layout["wheel_snapshot"]["dims"] == snapshot_layout(wheels)["dims"]
         assert layout["vehicle_totals"]["fields"][0] == "total_power_w"
-        assert late.out.layout[0] == layout_yaml(wheels, load_topic_config()["outputs"])
+        assert late.out.layout[0] == layout_yaml(wheels, load_topic_config())
 
 
 def test_stale_inputs_give_zero_forces_and_a_warning() -> None:
@@ -401,8 +402,7 @@ def test_twist_only_odometry_is_integrated() -> None:
 
 
 def test_separate_pose_topic_overrides_the_odometry_pose() -> None:
-    config = load_topic_config()
-    config["inputs"]["pose"]["topic"] = "/utm_pose"
+    config = load_topic_config().with_pose_topic("/utm_pose")
     utm_origin_m = (500_000.0, 4_000_000.0)
     with running(topic_config=config, pose_topic="/utm_pose", pose_offset_xy=utm_origin_m) as h:
         h.vehicle.drive_for(h.executor, 0.8)

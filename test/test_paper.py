@@ -10,9 +10,28 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from terrain_soil.paper import reproduction as paper
 from terrain_soil import physics
+from terrain_soil.core.model import compaction_law
 from terrain_soil.core.params import TerrainParams
+from terrain_soil.paper.bulldozing import longitudinal_onset_m
+from terrain_soil.paper.calibration import calibrate
+from terrain_soil.paper.cli import main
+from terrain_soil.paper.element import (
+    ElementPasses,
+    element_history,
+    element_loading,
+    element_passes,
+    integrate_element,
+    pass_statistics,
+)
+from terrain_soil.paper.figures import FIGURE_FILES
+from terrain_soil.paper.settings import (
+    PLAUSIBLE_DENSITY_G_CM3,
+    RUT_DEPTHS_M,
+    SATURATIONS_PCT,
+    SPEEDS_M_S,
+)
+from terrain_soil.paper.table import RESULTS_FILE, TABLE_FILE, PaperResults, TableRow, run_paper
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
@@ -60,11 +79,11 @@ def params() -> TerrainParams:
 
 
 @pytest.fixture(scope="module")
-def results(params) -> paper.PaperResults:
-    return paper.run_paper(params)
+def results(params) -> PaperResults:
+    return run_paper(params)
 
 
-def _row(results: paper.PaperResults, key: str) -> paper.TableRow:
+def _row(results: PaperResults, key: str) -> TableRow:
     return next(row for row in results.rows if row.key == key)
 
 
@@ -72,7 +91,7 @@ def _row(results: paper.PaperResults, key: str) -> paper.TableRow:
 def test_element_loading_geometry(params):
     """Contact patch, pressure and tire arrivals from Table 1 and the axle stations by hand."""
     v = 3.0
-    loading = paper.element_loading(params, v)
+    loading = element_loading(params, v)
     radius, deflection = 1.118 / 2.0, params["vehicle.tire_deflection_m"]
     length = 2.0 * math.sqrt(deflection * (2.0 * radius - deflection))
     assert_allclose(loading.contact_length_m, length, rtol=1e-12)
@@ -83,7 +102,7 @@ def test_element_loading_geometry(params):
 
 def test_element_stress_peaks_once_under_each_tire(params):
     """Each tire's peak is a lone patch's centre stress: the neighbours are >= 1.2 m away."""
-    loading = paper.element_loading(params, 3.0)
+    loading = element_loading(params, 3.0)
     lone = physics.rectangle_sigma_z(loading.pressure_pa, loading.contact_length_m,
                                      params["vehicle.tire_width_m"], 0.0, 0.0, 0.05)
     nearest = np.searchsorted(loading.time_s, loading.arrival_s)
@@ -94,13 +113,13 @@ def test_element_stress_peaks_once_under_each_tire(params):
 
 def test_pass_statistics_hand_worked():
     """The three readings of the paper's 14 % and its 27 %, on made-up pass values."""
-    passes = paper.ElementPasses(
+    passes = ElementPasses(
         density_kg_m3=np.array([1100.0, 1200.0, 1250.0, 1275.0]),
         peak_power_w=np.array([8.0, 4.0, 2.0, 1.0]),
         final_density_kg_m3=np.array(1260.0),
         initial_density_kg_m3=1000.0,
     )
-    stats = paper.pass_statistics(passes)
+    stats = pass_statistics(passes)
     relative = np.mean([1100 / 1000, 1200 / 1100, 1250 / 1200, 1275 / 1250]) - 1.0
     assert_allclose(stats.density_rise_relative_pct, 100.0 * relative, rtol=1e-12)
     # Accumulated change 100, 200, 250, 275: growth 100 %, 25 %, 10 %.
@@ -116,26 +135,26 @@ def test_law_arrays_broadcast_like_separate_runs(params):
     """A law with array constants integrates each parameter set as its own scalar run."""
     stress = np.concatenate([np.linspace(0.0, 200e3, 150), np.linspace(200e3, 0.0, 150),
                              np.zeros(200)])
-    law = paper.compaction_law(params)
+    law = compaction_law(params)
     indices = np.array([0.2e3, 0.4e3])
-    both, power_both = paper.integrate_element(
+    both, power_both = integrate_element(
         stress, 1e-3, dataclasses.replace(law, compression_index_kg_m3=indices), 1250.0)
     for k, index in enumerate(indices):
-        one, power_one = paper.integrate_element(
+        one, power_one = integrate_element(
             stress, 1e-3, dataclasses.replace(law, compression_index_kg_m3=index), 1250.0)
         assert_allclose(both[:, k], one, rtol=1e-13)
         assert_allclose(power_both[:, k], power_one, rtol=1e-13)
 
 
 def test_element_passes_equal_the_history_summary(params):
-    streamed = paper.element_passes(params, 6.0)
-    summary = paper.element_history(params, 6.0).passes
+    streamed = element_passes(params, 6.0)
+    summary = element_history(params, 6.0).passes
     assert_allclose(streamed.density_kg_m3, summary.density_kg_m3, rtol=1e-14)
     assert_allclose(streamed.peak_power_w, summary.peak_power_w, rtol=1e-14)
     assert_allclose(streamed.final_density_kg_m3, summary.final_density_kg_m3, rtol=1e-14)
 
 
-@pytest.mark.parametrize("speed_m_s", paper.SPEEDS_M_S)
+@pytest.mark.parametrize("speed_m_s", SPEEDS_M_S)
 def test_density_rise_and_peak_power_decrease_pass_by_pass(results, speed_m_s):
     """Paper 4.1: the density increase and the power of each tire fall as passes accumulate."""
     passes = results.speed_histories[speed_m_s].passes
@@ -146,14 +165,14 @@ def test_density_rise_and_peak_power_decrease_pass_by_pass(results, speed_m_s):
 
 def test_final_density_decreases_with_speed(results):
     """Paper Fig. 7: a faster vehicle compacts the element less."""
-    final = [float(results.speed_histories[v].final_density_kg_m3) for v in paper.SPEEDS_M_S]
+    final = [float(results.speed_histories[v].final_density_kg_m3) for v in SPEEDS_M_S]
     assert np.all(np.diff(final) < 0.0)
 
 
 def test_final_density_increases_with_saturation(results):
     """Paper Fig. 8: a wetter soil compacts more."""
     final = [float(results.saturation_histories[s].final_density_kg_m3)
-             for s in paper.SATURATIONS_PCT]
+             for s in SATURATIONS_PCT]
     assert np.all(np.diff(final) > 0.0)
 
 
@@ -161,7 +180,7 @@ def test_final_densities_are_plausible(results, params):
     histories = [*results.speed_histories.values(), *results.saturation_histories.values()]
     final = np.array([float(h.final_density_kg_m3) for h in histories]) / 1e3
     assert np.all(final > params["soil.bulk_density_g_cm3"])
-    assert np.all(final < paper.PLAUSIBLE_DENSITY_G_CM3)
+    assert np.all(final < PLAUSIBLE_DENSITY_G_CM3)
 
 
 # --- lateral bulldozing --------------------------------------------------------------
@@ -206,16 +225,16 @@ def test_displacement_falls_with_sinkage(results):
 def test_longitudinal_onset_hand_worked(params):
     """R (1 - cos(45 deg - phi/2)) with R = 0.559 m, phi = 17 deg: 10.96 cm (paper: ~11.5)."""
     expected = 0.559 * (1.0 - math.cos(math.radians(45.0 - 17.0 / 2.0)))
-    assert_allclose(paper.longitudinal_onset_m(params), expected, rtol=1e-12)
+    assert_allclose(longitudinal_onset_m(params), expected, rtol=1e-12)
     assert_allclose(expected, 0.1096, atol=5e-5)
 
 
 def test_longitudinal_power_zero_below_onset_then_rising(results, params):
     """Paper Fig. 13: no bulldozing below the onset, then more with rut depth and with speed."""
-    depth = paper.RUT_DEPTHS_M
-    below = depth < paper.longitudinal_onset_m(params)
-    v0, v1, v2 = paper.SPEEDS_M_S
-    for v in paper.SPEEDS_M_S:
+    depth = RUT_DEPTHS_M
+    below = depth < longitudinal_onset_m(params)
+    v0, v1, v2 = SPEEDS_M_S
+    for v in SPEEDS_M_S:
         power = results.longitudinal_power_w[v]
         assert np.all(power[below] == 0.0)
         assert np.all(np.diff(power[~below]) > 0.0)
@@ -265,7 +284,7 @@ def test_semi_empirical_resistance_hand_worked(results, params):
 # --- calibration ---------------------------------------------------------------------
 def test_defaults_are_the_best_of_their_calibration_neighbourhood(params):
     """The calibrated defaults stay optimal; if the law changes, rerun `--calibrate`."""
-    best = paper.calibrate(
+    best = calibrate(
         params,
         deflections_m=(0.03, 0.04, 0.05),
         compression_indices_g_cm3=(0.35, 0.40),
@@ -282,7 +301,7 @@ def test_defaults_are_the_best_of_their_calibration_neighbourhood(params):
 
 
 def test_calibration_rejects_implausible_densities(params):
-    (only,) = paper.calibrate(params, deflections_m=(0.04,), compression_indices_g_cm3=(0.4,),
+    (only,) = calibrate(params, deflections_m=(0.04,), compression_indices_g_cm3=(0.4,),
                               preconsolidation_stresses_kpa=(75.0,),
                               saturation_slopes_g_cm3=(0.25,), max_density_g_cm3=1.0)
     assert only.score == math.inf
@@ -292,20 +311,20 @@ def test_calibration_rejects_implausible_densities(params):
 # --- the command ---------------------------------------------------------------------
 def test_main_writes_every_file(tmp_path, capsys):
     out = tmp_path / "paper"
-    assert paper.main([out]) == 0
-    for name in paper.FIGURE_FILES:
+    assert main([out]) == 0
+    for name in FIGURE_FILES:
         data = (out / name).read_bytes()
         assert data.startswith(PNG_SIGNATURE), name
         assert len(data) > 5000, name
-    with (out / paper.RESULTS_FILE).open(newline="") as stream:
+    with (out / RESULTS_FILE).open(newline="") as stream:
         rows = list(csv.DictReader(stream))
     assert [row["key"] for row in rows] == EXPECTED_KEYS
     assert all(math.isfinite(float(row["model_value"])) for row in rows)
-    table = (out / paper.TABLE_FILE).read_text().splitlines()
+    table = (out / TABLE_FILE).read_text().splitlines()
     assert table[0] == "| quantity | paper | model | agreement / why |"
     assert len(table) == 2 + len(EXPECTED_KEYS)
     printed = capsys.readouterr().out.splitlines()
-    assert sum("wrote fig" in line for line in printed) == len(paper.FIGURE_FILES)
+    assert sum("wrote fig" in line for line in printed) == len(FIGURE_FILES)
 
 
 @pytest.mark.parametrize("text", ["vehicle: [unclosed\n", "soil:\n  no_such_parameter: 1.0\n",
@@ -313,7 +332,7 @@ def test_main_writes_every_file(tmp_path, capsys):
 def test_main_rejects_a_bad_parameter_file(tmp_path, capsys, text):
     yaml_path = tmp_path / "bad.yaml"
     yaml_path.write_text(text)
-    assert paper.main([tmp_path / "out", "--params", yaml_path]) == 2
+    assert main([tmp_path / "out", "--params", yaml_path]) == 2
     err = capsys.readouterr().err
     assert len(err.strip().splitlines()) == 1
     assert "Traceback" not in err
@@ -323,7 +342,7 @@ def test_main_rejects_a_bad_parameter_file(tmp_path, capsys, text):
 def test_main_rejects_an_unwritable_out_dir(tmp_path, capsys):
     blocker = tmp_path / "a_file"
     blocker.write_text("not a directory")
-    assert paper.main([blocker / "out"]) == 2
+    assert main([blocker / "out"]) == 2
     err = capsys.readouterr().err
     assert len(err.strip().splitlines()) == 1
     assert "Traceback" not in err

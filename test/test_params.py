@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import pytest
@@ -12,10 +13,11 @@ from terrain_soil.core.params import SCHEMA, ParamError, TerrainParams, load_yam
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def test_config_file_is_the_schema_defaults():
+def test_config_file_is_the_schema_defaults(capsys):
     """config/stryker_cl.yaml is generated from the schema and says the same."""
     text = (ROOT / "config" / "stryker_cl.yaml").read_text()
-    assert text == params.params_yaml(header=params._YAML_HEADER)
+    assert params.main(["--yaml"]) == 0
+    assert text == capsys.readouterr().out
     assert load_yaml(ROOT / "config" / "stryker_cl.yaml") == params.default_values()
 
 
@@ -32,6 +34,27 @@ def test_paper_tables_are_the_defaults():
     assert p["soil.time_constant_s"] == 0.2
     assert p.wheel_names == [f"wheel_{a}{s}" for a in range(1, 5) for s in "lr"]
     assert p["vehicle.spin_joint_names"][0] == "wheel_1l_joint"
+
+
+def test_si_views_convert_the_schema_units_once():
+    """kN, kPa, deg, g/cm^3 and % become N, Pa, rad, kg/m^3 and fractions."""
+    p = TerrainParams.from_mapping({
+        "vehicle.weight_kn": 100.0, "soil.rci_kpa": 400.0, "soil.cohesion_kpa": 20.0,
+        "soil.friction_angle_deg": 30.0, "soil.bulk_density_g_cm3": 1.5,
+        "soil.rebound_g_cm3": 0.03, "soil.compression_index_g_cm3": 0.3,
+        "soil.preconsolidation_stress_kpa": 80.0, "soil.saturation_pct": 60.0,
+        "soil.reference_saturation_pct": 40.0, "soil.saturation_slope_g_cm3": -0.2,
+    })
+    expected = {
+        "vehicle_weight_n": 100e3, "wheel_load_n": 12.5e3, "tire_radius_m": 0.559,
+        "rating_cone_index_pa": 400e3, "cohesion_pa": 20e3, "friction_angle_rad": math.pi / 6,
+        "bulk_density_kg_m3": 1500.0, "unit_weight_n_per_m3": 1500.0 * 9.80665,
+        "rebound_kg_m3": 30.0, "compression_index_kg_m3": 300.0,
+        "preconsolidation_stress_pa": 80e3, "saturation": 0.6, "reference_saturation": 0.4,
+        "saturation_slope_kg_m3": -200.0,
+    }
+    for name, value in expected.items():
+        assert getattr(p, name) == pytest.approx(value, rel=1e-15), name
 
 
 def test_every_parameter_has_a_unit_and_a_description():

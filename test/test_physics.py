@@ -174,6 +174,42 @@ def test_patch_kernel_is_the_sum_of_the_three_solutions():
     assert_allclose(single, reference, atol=0.05)  # Pa, against ~1e5 Pa
 
 
+@pytest.mark.parametrize("depth_m", [0.2, 0.45])
+def test_froehlich_patch_with_factor_3_is_the_closed_rectangle(depth_m):
+    """The 8 x 4 point-load sum of Eq. 1 at nu = 3 agrees with Holl's rectangle within 1 % of p."""
+    pressure, length, width = np.array([180e3, 100e3]), np.array([0.415, 0.6]), 0.279
+    x = np.array([[0.0, 0.1, 0.3, -0.2], [0.0, 0.2, -0.4, 0.0]])
+    y = np.array([[0.0, 0.05, 0.2, 0.0], [0.1, 0.0, 0.0, -0.3]])
+    z = np.full(x.shape, depth_m)
+    summed = physics.froehlich_patch_sigma_z(pressure, length, width, x, y, z, 3.0)
+    closed = physics.rectangle_sigma_z(pressure[:, None], length[:, None], width, x, y, z)
+    assert_allclose(summed, closed, rtol=0, atol=0.01 * pressure.max())
+    # A higher factor concentrates the stress under the patch (Froehlich, Soehne).
+    soft = physics.froehlich_patch_sigma_z(pressure, length, width, x, y, z, 5.0)
+    assert (soft[:, 0] > summed[:, 0]).all()
+
+
+# --- Contact patch ---------------------------------------------------------------------
+def test_contact_patch_of_the_stryker_tire():
+    """
+    Chord and front arc of the Stryker tire, by hand.
+
+    R = 0.559 m, delta = 0.04 m: chord 2 sqrt(0.04 x 1.078) = 0.4153 m; at z = 0.05 m the
+    front arc sqrt(0.05 x 1.068) = 0.2311 m makes 0.6464 m (docs/paper_reproduction.md).
+    """
+    radius, deflection = 0.559, 0.04
+    assert_allclose(physics.flat_contact_length_m(radius, deflection), 0.415307115, rtol=1e-9)
+    assert_allclose(physics.rolling_radius_m(radius, deflection), 0.519, rtol=1e-12)
+    length, offset = physics.contact_patch(0.05, radius, deflection)
+    assert_allclose(length, 0.415307115 + 0.231084400, rtol=1e-9)
+    assert_allclose(offset, 0.5 * 0.231084400, rtol=1e-9)
+    # Arrays broadcast; the sinkage is clipped to [0, R] (no patch behind, at most a half tire).
+    z = np.array([-0.1, 0.0, 0.05, radius, 2.0])
+    length, offset = physics.contact_patch(z, radius, deflection)
+    assert_allclose(offset, [0.0, 0.0, 0.1155422, 0.5 * radius, 0.5 * radius], rtol=1e-7)
+    assert_allclose(length - 2.0 * offset, 0.415307115, rtol=1e-9)
+
+
 # --- Eq. 3 and the compaction law ------------------------------------------------------
 LAW = physics.CompactionLaw(
     reference_density_kg_m3=1270.0, reference_stress_pa=20e3, compression_index_kg_m3=200.0,

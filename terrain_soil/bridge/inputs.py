@@ -7,6 +7,7 @@ dataclasses.
 
 from __future__ import annotations
 
+import enum
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -14,10 +15,19 @@ from typing import Any
 import numpy as np
 
 from terrain_soil.bridge.messages import yaw_from_quaternion
-from terrain_soil.core.model import WheelStates, wheel_states_from_vehicle
 from terrain_soil.core.params import TerrainParams
+from terrain_soil.core.vehicle import wheel_states_from_vehicle, WheelStates
 
-__all__ = ["InputTracker", "Rejection"]
+__all__ = ["InputStatus", "InputTracker", "Rejection"]
+
+
+class InputStatus(enum.Enum):
+    """What became of an accepted input message."""
+
+    #: Taken.
+    OK = "ok"
+    #: Taken, and its stamp jumped back by more than ``reset_jump_s``: a simulator reset.
+    CLOCK_RESET = "clock_reset"
 
 
 @dataclass(frozen=True)
@@ -102,15 +112,15 @@ class InputTracker:
         self.last_rejection = Rejection(kind, detail)
         return self.last_rejection
 
-    def _check_stamp(self, topic: str, stamp_s: float, previous: float | None) -> str | Rejection:
-        """'ok', 'reset', or a Rejection for a stamp on one stream."""
+    def _check_stamp(self, topic: str, stamp_s: float, previous: float | None) -> InputStatus | Rejection:
+        """OK, CLOCK_RESET, or a Rejection for a stamp on one stream."""
         if not math.isfinite(stamp_s):
             return self._reject("non_finite", f"{topic}: stamp is not finite")
         # Per stream: another stream may lag this one by more than reset_jump_s.
         if previous is not None and stamp_s < previous - self.reset_jump_s:
             self.counts["clock_reset"] = self.counts.get("clock_reset", 0) + 1
             self.clear()
-            return "reset"
+            return InputStatus.CLOCK_RESET
         if previous is not None:
             if stamp_s == previous:
                 return self._reject("duplicate_stamp", f"{topic}: duplicate stamp {stamp_s:.6f} s")
@@ -118,15 +128,15 @@ class InputTracker:
                 return self._reject(
                     "out_of_order", f"{topic}: stamp {stamp_s:.6f} s older than {previous:.6f} s"
                 )
-        return "ok"
+        return InputStatus.OK
 
     # --- messages ------------------------------------------------------------------
-    def add_joint_state(self, msg: Any, stamp_s: float) -> str | Rejection:
+    def add_joint_state(self, msg: Any, stamp_s: float) -> InputStatus | Rejection:
         """
         Take a ``sensor_msgs/JointState``: spin rates of the wheel joints, steer angles.
 
         Joints that are neither wheel spin nor steering joints are ignored (and
-        listed in :attr:`ignored_joints`). Returns 'ok', 'reset' or a Rejection.
+        listed in :attr:`ignored_joints`). Returns an InputStatus or a Rejection.
         """
         names = list(msg.name)
         velocity = np.asarray(msg.velocity, dtype=float)
@@ -162,7 +172,7 @@ class InputTracker:
         self._joint_stamp = stamp_s
         return status
 
-    def add_odometry(self, msg: Any, stamp_s: float) -> str | Rejection:
+    def add_odometry(self, msg: Any, stamp_s: float) -> InputStatus | Rejection:
         """Take a ``nav_msgs/Odometry``: twist always, pose unless absent or frozen."""
         p = msg.pose.pose.position
         q = msg.pose.pose.orientation
@@ -199,7 +209,7 @@ class InputTracker:
         self._odom_stamp = stamp_s
         return status
 
-    def add_pose(self, msg: Any, stamp_s: float) -> str | Rejection:
+    def add_pose(self, msg: Any, stamp_s: float) -> InputStatus | Rejection:
         """Take a ``geometry_msgs/PoseStamped`` pose (e.g. UTM); it overrides the odometry pose."""
         p = msg.pose.position
         q = msg.pose.orientation

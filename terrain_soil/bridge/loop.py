@@ -1,13 +1,48 @@
-"""The update decision shared by the node and the bag tool: step or zero, output schedule."""
+"""
+The loop core: one update loop for the node (timer ticks) and the evaluator (bag time).
+
+:class:`LoopCore` owns the terrain model, the input tracker and the output
+schedule. Its callers hand it input messages as they arrive and call
+:meth:`LoopCore.tick` with the clock time of each update; the returned
+:class:`Tick` says what happened (a step, zero forces on stale input, a model
+error, a clock reset) and what goes out on this tick: the snapshot and totals
+always, the wrenches of a few wheels (staggered), and a soil map when the
+chunked map job finishes. The node publishes a tick's messages, the evaluator
+writes them into a bag; neither decides anything of its own, so live and
+offline results cannot drift apart.
+"""
 
 from __future__ import annotations
 
+import enum
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
 import numpy as np
 
-from terrain_soil.bridge.inputs import InputTracker
-from terrain_soil.core.model import ModelError, StepResult, TerrainModel
+from terrain_soil.bridge.inputs import InputStatus, InputTracker, Rejection
+from terrain_soil.bridge.messages import (
+    MessageTypes, vehicle_totals_msg, wheel_snapshot_msg, wheel_wrench_msg,
+)
+from terrain_soil.bridge.soil_map import SoilMapJob
+from terrain_soil.bridge.topics import TopicConfig
+from terrain_soil.core.model import ModelError, TerrainModel
+from terrain_soil.core.params import ParamError, TerrainParams
+from terrain_soil.core.results import StepResult
 
-__all__ = ["output_divider", "step_or_zero", "wrench_wheels"]
+__all__ = [
+    "MAP_TILES_PER_TICK",
+    "LoopCore",
+    "Tick",
+    "TickStatus",
+    "output_divider",
+    "step_or_zero",
+    "wrench_wheels",
+]
+
+#: Tiles of the soil map read per tick (0.05-0.15 ms each), so that a map never stalls a tick.
+MAP_TILES_PER_TICK = 4
 
 
 def output_divider(update_rate_hz: float, rate_hz: float) -> int:
@@ -54,6 +89,7 @@ def step_or_zero(model: TerrainModel, tracker: InputTracker, now_s: float, dt_s:
         (result, stale, error): ``stale`` is True when the inputs were stale or
         missing; ``error`` is the ModelError text when the step failed (zero forces
         are returned then), else None.
+
     """
     states = None
     if abs(tracker.input_age_s(now_s)) <= stale_timeout_s:
@@ -62,8 +98,242 @@ def step_or_zero(model: TerrainModel, tracker: InputTracker, now_s: float, dt_s:
         return model.zero_result(), True, None
     try:
         result = model.step(min(dt_s, stale_timeout_s), states)
-        if not (np.all(np.isfinite(result.wheel_table())) and np.all(np.isfinite(result.vehicle_row()))):
-            raise ModelError("the step gave a non-finite output")
+        if not (np.all(np.isfinite(result.wheel_table()))
+                and np.all(np.isfinite(result.vehicle_row()))):
+            raise ModelError('the step gave a non-finite output')
     except ModelError as err:
         return model.zero_result(), False, str(err)
     return result, False, None
+
+
+class TickStatus(enum.Enum):
+    """What one update of the loop did."""
+
+    #: The model stepped with fresh inputs.
+    STEPPED = 'stepped'
+    #: Inputs stale or missing: zero forces at the current sinkage.
+    STALE = 'stale'
+    #: The model step failed: zero forces, the error in :attr:`Tick.error`.
+    MODEL_ERROR = 'model_error'
+    #: The clock jumped back (a simulator reset): soil and inputs reset, nothing goes out.
+    CLOCK_RESET = 'clock_reset'
+
+
+@dataclass(frozen=True)
+class Tick:
+    """
+    One update of the loop and what goes out on it.
+
+    Attributes
+    ----------
+    index : int
+        Number of the update among those that publish (0 for the first); a clock
+        reset takes no number.
+    time_ns : int
+        Clock time of the update [ns].
+    dt_s : float
+        Time since the previous update (one period for the first) [s].
+    status : TickStatus
+        What the update did.
+    result : StepResult or None
+        The step's result (zero forces unless STEPPED); None on a clock reset.
+    error : str or None
+        The model error of a MODEL_ERROR tick.
+    wrench_wheels : range
+        Indices of the wheels whose wrench goes out on this tick.
+    soil_map : object or None
+        A finished soil-map PointCloud2 (of the core's message types), or None.
+    notice : str or None
+        A queued parameter change that could not be applied on this tick.
+    """
+
+    index: int
+    time_ns: int
+    dt_s: float
+    status: TickStatus
+    result: StepResult | None
+    error: str | None
+    wrench_wheels: range
+    soil_map: Any
+    notice: str | None = None
+
+    @property
+    def time_s(self) -> float:
+        """Clock time of the update [s]."""
+        return self.time_ns * 1e-9
+
+    @property
+    def publishes(self) -> bool:
+        """False for a clock reset, which sends nothing."""
+        return self.result is not None
+
+    def snapshot_msg(self, types: MessageTypes) -> Any:
+        """The all-wheel snapshot of this tick (model time, wheel table)."""
+        result = self.result
+        return wheel_snapshot_msg(types, result.time_s, result.wheel_names, result.wheel_table())
+
+    def totals_msg(self, types: MessageTypes) -> Any:
+        """The vehicle totals of this tick."""
+        return vehicle_totals_msg(types, self.result.time_s, self.result.vehicle_row())
+
+    def wrench_msgs(self, types: MessageTypes, frames: list[str]) -> list[tuple[int, Any]]:
+        """``(wheel index, WrenchStamped)`` of the wheels due on this tick, stamped at the tick."""
+        table = self.result.wheel_table()
+        return [(i, wheel_wrench_msg(types, table, i, self.time_s, frames[i]))
+                for i in self.wrench_wheels]
+
+
+class LoopCore:
+    """
+    The model, the input tracker and the output schedule, driven by clock ticks.
+
+    Parameters
+    ----------
+    params : TerrainParams
+        Vehicle, soil, grid and rates.
+    topics : TopicConfig
+        Frames of the soil map and wrenches.
+    types : MessageTypes
+        Message classes the soil map is built from (rclpy's or a typestore's).
+    rate_hz : float, optional
+        Update rate that the output dividers are set for; ``update_rate_hz``
+        of the parameters (and its live changes) when omitted [Hz].
+    map_tiles_per_tick : int, default MAP_TILES_PER_TICK
+        Soil-map tiles read per tick.
+    """
+
+    def __init__(self, params: TerrainParams, topics: TopicConfig, types: MessageTypes, *,
+                 rate_hz: float | None = None,
+                 map_tiles_per_tick: int = MAP_TILES_PER_TICK) -> None:
+        self._model = TerrainModel(params)
+        self._tracker = InputTracker(params, max_speed_m_s=params['max_plausible_speed_m_s'])
+        self._topics = topics
+        self._types = types
+        self._fixed_rate_hz = rate_hz
+        self._map_tiles = map_tiles_per_tick
+        self._pending: dict[str, Any] = {}
+        self._index = 0
+        self._last_ns: int | None = None
+        self._map_job: SoilMapJob | None = None
+        #: Simulator resets seen on the inputs (stamps that jumped back).
+        self.input_resets = 0
+        #: Jumps back of the clock that drives the ticks.
+        self.clock_resets = 0
+        self.wheel_frames = [topics.wheel_frame_of(w) for w in self._model.wheel_names]
+        self._configure()
+
+    # --- state -----------------------------------------------------------------------------
+    @property
+    def model(self) -> TerrainModel:
+        """The terrain model."""
+        return self._model
+
+    @property
+    def tracker(self) -> InputTracker:
+        """The input tracker."""
+        return self._tracker
+
+    @property
+    def params(self) -> TerrainParams:
+        """The parameters in force."""
+        return self._model.params
+
+    @property
+    def rate_hz(self) -> float:
+        """The update rate the output schedule is set for [Hz]."""
+        return self._rate_hz
+
+    @property
+    def ticks(self) -> int:
+        """Updates that published so far."""
+        return self._index
+
+    def _configure(self) -> None:
+        params = self._model.params
+        self._rate_hz = (params['update_rate_hz'] if self._fixed_rate_hz is None
+                         else self._fixed_rate_hz)
+        self._wrench_every = output_divider(self._rate_hz, params['wrench_rate_hz'])
+        self._map_every = output_divider(self._rate_hz, params['map_rate_hz'])
+        self._tracker.max_speed_m_s = params['max_plausible_speed_m_s']
+
+    # --- inputs ----------------------------------------------------------------------------
+    def take_joint_state(self, msg: Any, stamp_s: float) -> InputStatus | Rejection:
+        """Take a ``sensor_msgs/JointState`` (see :meth:`InputTracker.add_joint_state`)."""
+        return self._after_input(self._tracker.add_joint_state(msg, stamp_s))
+
+    def take_odometry(self, msg: Any, stamp_s: float) -> InputStatus | Rejection:
+        """Take a ``nav_msgs/Odometry`` (see :meth:`InputTracker.add_odometry`)."""
+        return self._after_input(self._tracker.add_odometry(msg, stamp_s))
+
+    def take_pose(self, msg: Any, stamp_s: float) -> InputStatus | Rejection:
+        """Take a ``geometry_msgs/PoseStamped`` (see :meth:`InputTracker.add_pose`)."""
+        return self._after_input(self._tracker.add_pose(msg, stamp_s))
+
+    def _after_input(self, status: InputStatus | Rejection) -> InputStatus | Rejection:
+        if status is InputStatus.CLOCK_RESET:
+            # The simulator started over: so does the soil.
+            self._model.reset()
+            self._map_job = None
+            self.input_resets += 1
+        return status
+
+    def set_parameters(self, changes: Mapping[str, Any]) -> None:
+        """Queue validated parameter changes; they apply at the start of the next step."""
+        self._pending.update(changes)
+
+    def _apply_pending(self) -> str | None:
+        changes, self._pending = self._pending, {}
+        try:
+            self._model.update_parameters(changes)
+        except ParamError as err:
+            return f'parameter change not applied: {err}'
+        self._configure()
+        return None
+
+    # --- the update --------------------------------------------------------------------------
+    def tick(self, now_ns: int) -> Tick | None:
+        """
+        One update at clock time ``now_ns``.
+
+        Returns
+        -------
+        Tick or None
+            None when no time passed since the previous update (nothing to do).
+        """
+        now_ns = int(now_ns)
+        previous, self._last_ns = self._last_ns, now_ns
+        dt_s = 1.0 / self._rate_hz if previous is None else (now_ns - previous) * 1e-9
+        if dt_s < 0.0:
+            self._model.reset()
+            self._tracker.clear()
+            self._map_job = None
+            self.clock_resets += 1
+            return Tick(self._index, now_ns, dt_s, TickStatus.CLOCK_RESET, None, None, range(0),
+                        None)
+        if dt_s == 0.0:
+            return None
+        notice = self._apply_pending() if self._pending else None
+        now_s = now_ns * 1e-9
+        result, stale, error = step_or_zero(self._model, self._tracker, now_s, dt_s,
+                                            self.params['stale_input_timeout_s'])
+        status = (TickStatus.STALE if stale else
+                  TickStatus.MODEL_ERROR if error is not None else TickStatus.STEPPED)
+        index = self._index
+        self._index += 1
+        wheels = wrench_wheels(index, len(self.wheel_frames), self._wrench_every)
+        return Tick(index, now_ns, dt_s, status, result, error, wheels,
+                    self._advance_map(index, now_s), notice)
+
+    def _advance_map(self, index: int, now_s: float) -> Any:
+        if index % self._map_every == 0 and self._map_job is None:
+            pose = self._tracker.vehicle_pose()
+            if pose is not None:
+                self._map_job = SoilMapJob(self._model, (pose[0], pose[1]),
+                                           self.params['map_radius_m'], now_s,
+                                           self._topics.world_frame)
+        if self._map_job is None:
+            return None
+        cloud = self._map_job.advance(self._types, self._map_tiles)
+        if self._map_job.done:
+            self._map_job = None
+        return cloud

@@ -17,10 +17,16 @@ from typing import Any
 import numpy as np
 import yaml
 
-from terrain_soil.core.model import VEHICLE_FIELDS, WHEEL_FIELDS
+from terrain_soil.bridge.topics import TopicConfig
+from terrain_soil.core.results import VEHICLE_FIELDS, WHEEL_FIELDS
 
 __all__ = [
+    "LayoutError",
     "MessageTypes",
+    "decode_soil_map",
+    "decode_vehicle_totals",
+    "decode_wheel_snapshot",
+    "dim_label",
     "layout_yaml",
     "s_to_stamp",
     "snapshot_layout",
@@ -66,8 +72,8 @@ def snapshot_layout(wheel_names: Sequence[str]) -> dict[str, Any]:
         "data_offset": 1,
         "time_index": 0,
         "dims": [
-            {"label": "wheel=" + ",".join(wheel_names), "size": len(wheel_names)},
-            {"label": "field=" + ",".join(WHEEL_FIELDS), "size": len(WHEEL_FIELDS)},
+            {"label": dim_label("wheel", wheel_names), "size": len(wheel_names)},
+            {"label": dim_label("field", WHEEL_FIELDS), "size": len(WHEEL_FIELDS)},
         ],
         "fields": list(WHEEL_FIELDS),
         "wheels": list(wheel_names),
@@ -129,19 +135,19 @@ def wheel_snapshot_msg(types: MessageTypes, time_s: float, wheel_names: Sequence
     """The all-wheel snapshot of one step (model time, wheel table), laid out by
     :func:`snapshot_layout`."""
     data = np.concatenate(([time_s], np.asarray(table, dtype=np.float64).ravel()))
-    dims = (("wheel=" + ",".join(wheel_names), len(wheel_names)),
-            ("field=" + ",".join(WHEEL_FIELDS), len(WHEEL_FIELDS)))
+    dims = ((dim_label("wheel", wheel_names), len(wheel_names)),
+            (dim_label("field", WHEEL_FIELDS), len(WHEEL_FIELDS)))
     return _multiarray(types, dims, data, 1)
 
 
 def vehicle_totals_msg(types: MessageTypes, time_s: float, vehicle_row: np.ndarray) -> Any:
     """Vehicle totals (``data[0]`` model time, then :data:`VEHICLE_FIELDS`)."""
     data = np.concatenate(([time_s], vehicle_row))
-    return _multiarray(types, (("field=" + ",".join(VEHICLE_FIELDS), len(VEHICLE_FIELDS)),), data, 1)
+    return _multiarray(types, ((dim_label("field", VEHICLE_FIELDS), len(VEHICLE_FIELDS)),), data, 1)
 
 
 
-def layout_yaml(wheel_names: Sequence[str], topics: dict[str, Any]) -> str:
+def layout_yaml(wheel_names: Sequence[str], topics: TopicConfig) -> str:
     """
     The text of the latched layout topic: the snapshot and totals layouts as YAML.
 
@@ -149,8 +155,8 @@ def layout_yaml(wheel_names: Sequence[str], topics: dict[str, Any]) -> str:
     ----------
     wheel_names : sequence of str
         Wheel order of the snapshot rows.
-    topics : dict
-        ``outputs`` section of ``msg_config/topics.yaml``.
+    topics : TopicConfig
+        Topic names (:func:`terrain_soil.bridge.topics.load_topic_config`).
 
     Returns
     -------
@@ -158,12 +164,133 @@ def layout_yaml(wheel_names: Sequence[str], topics: dict[str, Any]) -> str:
         YAML with ``wheel_snapshot`` (see :func:`snapshot_layout`) and
         ``vehicle_totals`` (``data[0]`` time, then :data:`model.VEHICLE_FIELDS`).
     """
-    snapshot = {"topic": topics["wheel_snapshot"]["topic"], **snapshot_layout(wheel_names)}
+    snapshot = {"topic": topics.wheel_snapshot.topic, **snapshot_layout(wheel_names)}
     totals = {
-        "topic": topics["vehicle_totals"]["topic"],
+        "topic": topics.vehicle_totals.topic,
         "data_offset": 1,
         "time_index": 0,
-        "dims": [{"label": "field=" + ",".join(VEHICLE_FIELDS), "size": len(VEHICLE_FIELDS)}],
+        "dims": [{"label": dim_label("field", VEHICLE_FIELDS), "size": len(VEHICLE_FIELDS)}],
         "fields": list(VEHICLE_FIELDS),
     }
     return yaml.safe_dump({"wheel_snapshot": snapshot, "vehicle_totals": totals}, sort_keys=False)
+
+
+# --- decoders: the outputs read back, by attribute (rclpy messages and rosbags dataclasses) ---
+class LayoutError(ValueError):
+    """An output message whose layout is not the one :mod:`terrain_soil.bridge.messages` builds."""
+
+
+def dim_label(kind: str, names: Sequence[str]) -> str:
+    """
+    The label of a multiarray dimension: ``<kind>=<name>,<name>,...``.
+
+    ``kind`` is ``wheel`` (the snapshot's rows) or ``field`` (columns).
+    """
+    return kind + "=" + ",".join(names)
+
+
+def _multiarray_data(msg: Any, kind: str, expected: tuple[str | None, ...]) -> np.ndarray:
+    """
+    The rows x columns block of a Float64MultiArray whose dimension labels are ``expected``.
+
+    A None in ``expected`` accepts any label of that dimension that starts with ``wheel=``.
+    """
+    dims = msg.layout.dim
+    labels = tuple(d.label for d in dims)
+    if len(labels) != len(expected) or not all(
+            label == want if want is not None else label.startswith(dim_label("wheel", ()))
+            for label, want in zip(labels, expected)):
+        shown = tuple(dim_label("wheel", ["..."]) if want is None else want for want in expected)
+        raise LayoutError(f"{kind} layout {labels} does not match {shown}")
+    data = np.asarray(msg.data, dtype=np.float64)
+    offset = int(msg.layout.data_offset)
+    shape = tuple(int(d.size) for d in dims)
+    size = int(np.prod(shape))
+    if len(data) < offset + size:
+        raise LayoutError(f"{kind} has {len(data)} values, its layout needs {offset + size}")
+    return data[offset:offset + size].reshape(shape)
+
+
+def decode_wheel_snapshot(msg: Any, wheel_names: Sequence[str] | None = None
+                          ) -> tuple[float, np.ndarray]:
+    """
+    The model time and wheel table of an all-wheel snapshot (:func:`wheel_snapshot_msg`).
+
+    Parameters
+    ----------
+    msg : std_msgs/Float64MultiArray
+        rclpy message or rosbags dataclass.
+    wheel_names : sequence of str, optional
+        Expected wheel order; any is accepted when omitted.
+
+    Returns
+    -------
+    tuple
+        (model time [s], table of wheels x :data:`WHEEL_FIELDS`).
+
+    Raises
+    ------
+    LayoutError
+        When the dimension labels are not ``wheel=...`` (``wheel_names``) and
+        ``field=`` :data:`WHEEL_FIELDS`.
+    """
+    wheels = None if wheel_names is None else dim_label("wheel", wheel_names)
+    table = _multiarray_data(msg, "snapshot", (wheels, dim_label("field", WHEEL_FIELDS)))
+    return float(msg.data[0]), table
+
+
+def decode_vehicle_totals(msg: Any) -> tuple[float, np.ndarray]:
+    """
+    The model time and vehicle row of a vehicle-totals message (:func:`vehicle_totals_msg`).
+
+    Returns
+    -------
+    tuple
+        (model time [s], row of :data:`VEHICLE_FIELDS`).
+
+    Raises
+    ------
+    LayoutError
+        When the dimension label is not ``field=`` :data:`VEHICLE_FIELDS`.
+    """
+    row = _multiarray_data(msg, "vehicle totals", (dim_label("field", VEHICLE_FIELDS),))
+    return float(msg.data[0]), row
+
+
+def decode_soil_map(msg: Any) -> dict[str, np.ndarray]:
+    """
+    The soil columns of a soil-map ``sensor_msgs/PointCloud2``.
+
+    Reads the clouds :func:`terrain_soil.bridge.soil_map.soil_map_msg` builds, by the
+    fields' names and offsets.
+
+    Returns
+    -------
+    dict
+        ``x_m``, ``y_m`` (in the cloud's frame, as sent) [m], ``rut_depth_m`` [m] and
+        ``top_density_kg_m3`` [kg/m^3], float64 arrays of one value per point.
+
+    Raises
+    ------
+    LayoutError
+        When a field is not a single float32 or x, y, rut_depth or density is missing.
+    """
+    float32 = 7
+    fields = list(msg.fields)
+    if any(int(f.datatype) != float32 or int(f.count) != 1 for f in fields):
+        raise LayoutError("soil map fields must each be one float32")
+    names = [f.name for f in fields]
+    missing = [n for n in ("x", "y", "rut_depth", "density") if n not in names]
+    if missing:
+        raise LayoutError(f"soil map has no field {', '.join(missing)}; it has {', '.join(names)}")
+    dtype = np.dtype({"names": names, "formats": [">f4" if msg.is_bigendian else "<f4"] * len(names),
+                      "offsets": [int(f.offset) for f in fields],
+                      "itemsize": int(msg.point_step)})
+    count = int(msg.width) * int(msg.height)
+    try:
+        points = np.frombuffer(bytes(msg.data), dtype=dtype, count=count)
+    except ValueError as err:
+        raise LayoutError(f"soil map data does not hold its {count} points") from err
+    return {"x_m": points["x"].astype(float), "y_m": points["y"].astype(float),
+            "rut_depth_m": points["rut_depth"].astype(float),
+            "top_density_kg_m3": 1000.0 * points["density"].astype(float)}

@@ -1,1 +1,1 @@
-"""Parameters schema, soil grid storage and the terrain model."""
+"""The model layer: parameter schema, wheel inputs, soil grid, stencils, results, the model."""

@@ -183,6 +183,9 @@ class SoilGrid:
         Bulk density of undisturbed soil [kg/m^3].
     initial_max_stress_pa : float
         Largest stress the undisturbed soil has carried [Pa].
+    coarsen_depth_ratio : float, default 0.0
+        Deep layers use cells 2^k columns wide, the largest within this times the
+        layer depth; 0 keeps every layer at ``resolution_m`` [-].
     """
 
     def __init__(
@@ -213,7 +216,6 @@ class SoilGrid:
             raise ValueError(f"tile_cells must be a power of two, got {self.tile_cells}")
         self._tile_shift = self.tile_cells.bit_length() - 1
         self.cells_per_tile = self.tile_cells**2
-        self.column_area_m2 = self.resolution_m**2
         self._slots: dict[tuple[int, int], int] = {}
         self._tile_keys: list[tuple[int, int]] = []
         # About 1 GiB of address space at the defaults, backed only as tiles are used.
@@ -455,13 +457,6 @@ class SoilGrid:
             "rut_depth_m": rut,
             "density_kg_m3": dens.T,
         }
-
-    def column_mass_kg(self) -> NDArray:
-        """Mass of every allocated column, from density times current layer thickness [kg]."""
-        cols = self.columns()
-        dens = cols["density_kg_m3"]
-        thickness = self.layer_thickness_m[None, :] * self.initial_density_kg_m3 / dens
-        return (dens * thickness).sum(1) * self.column_area_m2
 
     # --- persistence -------------------------------------------------------------
     def _signature(self) -> NDArray:

@@ -2,128 +2,74 @@
 TerrainModel: one step of the deformable-soil model for all wheels.
 
 Each step, every wheel's contact patch (from tire radius, width, deflection and
-the rut it sits in) loads the soil grid. Boussinesq stresses of the normal load
-(Eq. 1, integrated exactly over the rectangular patch) and Cerruti stresses of
-the horizontal loads (Eq. 2, likewise) add up at every soil element within
-reach; the densities evolve by the compaction law (Eq. 3, rebound, time
-constant); the sinkage is the compression of the layers under the patch. From
-the sinkage and the wheel's motion come the Janosi-Hanamoto thrust (Eq. 4),
-longitudinal and lateral bulldozing (Eqs. 5-6) and the turning demand; power
-is an energy balance per mechanism and energy is its time integral.
+the rut it sits in, :func:`terrain_soil.physics.contact_patch`) loads the soil
+grid. Boussinesq stresses of the normal load (Eq. 1, integrated exactly over
+the rectangular patch) and Cerruti stresses of the horizontal loads (Eq. 2,
+likewise) add up at every soil element within reach (the stencils of
+:mod:`terrain_soil.core.stencil`); the densities evolve by the compaction law
+(Eq. 3, rebound, time constant); the sinkage is the compression of the layers
+under the patch. From the sinkage and the wheel's motion come the
+Janosi-Hanamoto thrust (Eq. 4), longitudinal and lateral bulldozing (Eqs. 5-6)
+and the turning demand; power is an energy balance per mechanism and energy is
+its time integral.
 
 The model is pure NumPy: the node, the bag evaluator and the demo all call
-:meth:`TerrainModel.step` and add no physics of their own.
+:meth:`TerrainModel.step` with :class:`~terrain_soil.core.vehicle.WheelStates`
+and read a :class:`~terrain_soil.core.results.StepResult`; they add no physics
+of their own.
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+import math
 from pathlib import Path
 from typing import Any
 
-import numba
 import numpy as np
 from numpy.typing import NDArray
 
 from terrain_soil import physics
-from terrain_soil.core.params import ParamError, SCHEMA, TerrainParams
 from terrain_soil.core.grid import SoilGrid
-
-__all__ = [
-    "MECHANISMS",
-    "VEHICLE_FIELDS",
-    "WHEEL_FIELDS",
-    "ModelError",
-    "StepResult",
-    "TerrainModel",
-    "WheelStates",
-    "compaction_law",
-    "wheel_states_from_vehicle",
-]
-
-MECHANISMS = ("compaction", "longitudinal_bulldozing", "lateral_bulldozing", "shear")
-
-#: Per-wheel output fields, in the order of :meth:`StepResult.wheel_table`.
-WHEEL_FIELDS = (
-    "sinkage_m",
-    "force_x_n",
-    "force_y_n",
-    "force_z_n",
-    "torque_n_m",
-    "power_w",
-    "power_compaction_w",
-    "power_longitudinal_bulldozing_w",
-    "power_lateral_bulldozing_w",
-    "power_shear_w",
-    "energy_j",
-    "slip",
-    "lateral_displacement_m",
-    "contact_length_m",
+from terrain_soil.core.params import ParamError, SCHEMA, TerrainParams
+from terrain_soil.core.results import MECHANISMS, StepResult
+from terrain_soil.core.stencil import (
+    covered_sinkage,
+    patch_bins,
+    patch_frame,
+    share_power,
+    StencilCache,
 )
+from terrain_soil.core.vehicle import WheelStates
 
-#: Vehicle output fields, in the order of :meth:`StepResult.vehicle_row`.
-VEHICLE_FIELDS = (
-    "total_power_w",
-    "total_energy_j",
-    "max_turning_speed_m_s",
-    "slide_out_margin",
-    "turn_radius_m",
-)
+__all__ = ["ModelError", "TerrainModel", "compaction_law"]
 
-_HEADING_BIN_RAD = math.radians(5.0)
-_LENGTH_QUANTUM_M = 0.02
 _STRUCTURAL = frozenset(s.name for s in SCHEMA if s.structural)
 # Lateral displacement reported once the tire slides out: K ln(1000).
 _SLIDE_FRACTION = 0.999
+_WHEEL_STATE_FIELDS = (
+    "x_m", "y_m", "heading_rad", "vx_m_s", "vy_m_s", "spin_rad_s", "yaw_rate_rad_s")
 
 
 class ModelError(ValueError):
     """Inputs the model cannot step with; the message says what is wrong."""
 
 
-@dataclass(frozen=True)
-class WheelStates:
-    """
-    State of every wheel for one step, one array entry per wheel (params order).
-
-    Attributes
-    ----------
-    x_m, y_m : numpy.ndarray
-        Wheel centre in the world frame, float64 [m].
-    heading_rad : numpy.ndarray
-        Direction of the wheel's rolling axis x in the world frame [rad].
-    vx_m_s, vy_m_s : numpy.ndarray
-        Velocity of the wheel centre in the wheel frame (x forward, y left) [m/s].
-    spin_rad_s : numpy.ndarray
-        Wheel spin rate, positive rolling forward [rad/s].
-    yaw_rate_rad_s : numpy.ndarray
-        Yaw rate of the vehicle the wheel belongs to [rad/s].
-    """
-
-    x_m: NDArray
-    y_m: NDArray
-    heading_rad: NDArray
-    vx_m_s: NDArray
-    vy_m_s: NDArray
-    spin_rad_s: NDArray
-    yaw_rate_rad_s: NDArray
-
-    def as_arrays(self, n: int) -> tuple[NDArray, ...]:
-        """The fields as float64 arrays of length n; raises ModelError otherwise."""
-        names = ("x_m", "y_m", "heading_rad", "vx_m_s", "vy_m_s", "spin_rad_s", "yaw_rate_rad_s")
-        table = np.empty((len(names), n))
-        try:
-            for row, k in zip(table, names):
-                row[...] = getattr(self, k)
-        except (ValueError, TypeError) as err:
-            shapes = {k: np.shape(getattr(self, k)) for k in names}
-            raise ModelError(f"wheel states must have one entry per wheel ({n}), got {shapes}") from err
-        if not np.isfinite(table).all():
-            bad = [k for k, row in zip(names, table) if not np.isfinite(row).all()]
-            raise ModelError(f"wheel states not finite: {', '.join(bad)}")
-        return tuple(table)
+def _wheel_arrays(wheels: WheelStates, n: int) -> tuple[NDArray, ...]:
+    """Return the fields of ``wheels`` as float64 arrays of length n, or raise ModelError."""
+    names = _WHEEL_STATE_FIELDS
+    table = np.empty((len(names), n))
+    try:
+        for row, k in zip(table, names):
+            row[...] = getattr(wheels, k)
+    except (ValueError, TypeError) as err:
+        shapes = {k: np.shape(getattr(wheels, k)) for k in names}
+        raise ModelError(
+            f"wheel states must have one entry per wheel ({n}), got {shapes}") from err
+    if not np.isfinite(table).all():
+        bad = [k for k, row in zip(names, table) if not np.isfinite(row).all()]
+        raise ModelError(f"wheel states not finite: {', '.join(bad)}")
+    return tuple(table)
 
 
 def compaction_law(params: TerrainParams) -> physics.CompactionLaw:
@@ -134,195 +80,17 @@ def compaction_law(params: TerrainParams) -> physics.CompactionLaw:
     density + rebound) at the reference saturation: the undisturbed soil has
     carried the preconsolidation stress and rebounded from it.
     """
-    v = params.values
-    rebound = v["soil.rebound_g_cm3"] * 1e3
+    rebound = params.rebound_kg_m3
     return physics.CompactionLaw(
         reference_density_kg_m3=params.bulk_density_kg_m3 + rebound,
-        reference_stress_pa=v["soil.preconsolidation_stress_kpa"] * 1e3,
-        compression_index_kg_m3=v["soil.compression_index_g_cm3"] * 1e3,
-        saturation=v["soil.saturation_pct"] / 100.0,
-        reference_saturation=v["soil.reference_saturation_pct"] / 100.0,
-        saturation_slope_kg_m3=v["soil.saturation_slope_g_cm3"] * 1e3,
+        reference_stress_pa=params.preconsolidation_stress_pa,
+        compression_index_kg_m3=params.compression_index_kg_m3,
+        saturation=params.saturation,
+        reference_saturation=params.reference_saturation,
+        saturation_slope_kg_m3=params.saturation_slope_kg_m3,
         rebound_kg_m3=rebound,
-        time_constant_s=v["soil.time_constant_s"],
+        time_constant_s=params["soil.time_constant_s"],
     )
-
-
-def wheel_states_from_vehicle(
-    params: TerrainParams,
-    *,
-    x_m: float,
-    y_m: float,
-    yaw_rad: float,
-    vx_m_s: float,
-    vy_m_s: float,
-    yaw_rate_rad_s: float,
-    spin_rad_s: NDArray,
-    steer_rad: NDArray | None = None,
-) -> WheelStates:
-    """
-    Wheel states of a rigid vehicle from its base pose, body twist and joint values.
-
-    Parameters
-    ----------
-    params : TerrainParams
-        Gives the wheel positions in the base frame.
-    x_m, y_m, yaw_rad : float
-        Base pose in the world frame [m], [rad].
-    vx_m_s, vy_m_s, yaw_rate_rad_s : float
-        Base twist in the base frame [m/s], [rad/s].
-    spin_rad_s : numpy.ndarray
-        Spin rate of each wheel [rad/s].
-    steer_rad : numpy.ndarray, optional
-        Steer angle of each wheel (0 where it does not steer) [rad].
-
-    Returns
-    -------
-    WheelStates
-    """
-    wx = np.asarray(params["vehicle.wheel_x_m"], dtype=float)
-    wy = np.asarray(params["vehicle.wheel_y_m"], dtype=float)
-    steer = np.zeros_like(wx) if steer_rad is None else np.asarray(steer_rad, dtype=float)
-    c, s = math.cos(yaw_rad), math.sin(yaw_rad)
-    # Velocity of each wheel centre in the base frame: v + omega x r.
-    vbx = vx_m_s - yaw_rate_rad_s * wy
-    vby = vy_m_s + yaw_rate_rad_s * wx
-    cs, ss = np.cos(steer), np.sin(steer)
-    return WheelStates(
-        x_m=x_m + c * wx - s * wy,
-        y_m=y_m + s * wx + c * wy,
-        heading_rad=yaw_rad + steer,
-        vx_m_s=cs * vbx + ss * vby,
-        vy_m_s=-ss * vbx + cs * vby,
-        spin_rad_s=np.asarray(spin_rad_s, dtype=float),
-        yaw_rate_rad_s=np.full_like(wx, yaw_rate_rad_s),
-    )
-
-
-@dataclass
-class StepResult:
-    """
-    Outputs of one step: per-wheel arrays (params wheel order) and vehicle totals.
-
-    Every per-wheel attribute is named as in :data:`WHEEL_FIELDS`;
-    ``energy_by_mechanism_j`` has one column per :data:`MECHANISMS` entry.
-    """
-
-    time_s: float
-    wheel_names: list[str]
-    sinkage_m: NDArray
-    force_x_n: NDArray
-    force_y_n: NDArray
-    force_z_n: NDArray
-    torque_n_m: NDArray
-    power_w: NDArray
-    power_compaction_w: NDArray
-    power_longitudinal_bulldozing_w: NDArray
-    power_lateral_bulldozing_w: NDArray
-    power_shear_w: NDArray
-    energy_j: NDArray
-    slip: NDArray
-    lateral_displacement_m: NDArray
-    contact_length_m: NDArray
-    energy_by_mechanism_j: NDArray
-    total_power_w: float
-    total_energy_j: float
-    max_turning_speed_m_s: float
-    slide_out_margin: float
-    turn_radius_m: float
-    extras: dict[str, Any] = field(default_factory=dict, repr=False)
-
-    def wheel_table(self) -> NDArray:
-        """Per-wheel outputs as an (n_wheels, len(WHEEL_FIELDS)) float64 array (read-only)."""
-        # Built once: the node, the evaluator and the finiteness check all read it.
-        table = self.extras.get("_wheel_table")
-        if table is None:
-            table = np.stack([getattr(self, f) for f in WHEEL_FIELDS], axis=1).astype(np.float64)
-            table.flags.writeable = False
-            self.extras["_wheel_table"] = table
-        return table
-
-    def vehicle_row(self) -> NDArray:
-        """Vehicle outputs as a float64 array in :data:`VEHICLE_FIELDS` order (read-only)."""
-        row = self.extras.get("_vehicle_row")
-        if row is None:
-            row = np.array([getattr(self, f) for f in VEHICLE_FIELDS], dtype=np.float64)
-            row.flags.writeable = False
-            self.extras["_vehicle_row"] = row
-        return row
-
-
-_PAD_QUANTUM = 16
-
-#: The fields of one stencil entry, and their types: its cell offset and layer, and the
-#: constants of that layer.
-_ENTRY = np.dtype([
-    ("dx", np.int64), ("dy", np.int64), ("layer", np.int64), ("level", np.int64),
-    ("depth_m", np.float32), ("offset_x_m", np.float32), ("offset_y_m", np.float32),
-    ("valid", np.float32), ("inv_cell_m", np.float32), ("near", np.bool_),
-    ("thickness_m", np.float64), ("volume_factor", np.float64),
-])
-
-
-@dataclass(frozen=True)
-class _Stencil:
-    """
-    Elements (relative to the patch-centre cell) within reach of one patch shape.
-
-    ``fields`` holds one array per :data:`_ENTRY` field, an entry per element;
-    ``pad`` the values that fill a row up to a longer capacity: the first element
-    with ``valid`` = 0 and ``near`` False, so that it adds nothing.
-    """
-
-    fields: dict[str, NDArray]
-    pad: dict[str, Any]
-    half_extent_cells: int
-
-    def __len__(self) -> int:
-        return len(self.fields["dx"])
-
-
-class _StencilSet:
-    """
-    The stencils of all wheels as (wheels, capacity) arrays, one per :data:`_ENTRY`
-    field, and the flat indices of the entries near each patch.
-
-    A wheel whose bin changes has its row replaced in place (:meth:`set_rows`); only
-    a stencil longer than the capacity makes a new set.
-    """
-
-    def __init__(self, stencils: list[_Stencil], grid: SoilGrid, capacity: int) -> None:
-        n = len(stencils)
-        self.capacity = capacity
-        self._n_layers = grid.n_layers
-        self._rows = np.arange(n)[:, None]
-        for name in _ENTRY.names:
-            setattr(self, name, np.empty((n, capacity), dtype=_ENTRY[name]))
-        self.half_extent_cells = np.zeros(n, dtype=np.int64)
-        self.set_rows(list(range(n)), stencils)
-
-    def set_rows(self, rows: list[int], stencils: list[_Stencil]) -> None:
-        """Put ``stencils`` (each at most ``capacity`` long) into ``rows``."""
-        for w, st in zip(rows, stencils):
-            k = len(st)
-            for name, values in st.fields.items():
-                row = getattr(self, name)[w]
-                row[:k] = values
-                row[k:] = st.pad[name]
-            self.half_extent_cells[w] = st.half_extent_cells
-        self.owner_layer = self._rows * self._n_layers + self.layer
-        self.near_patch = np.flatnonzero(self.near)
-
-
-@dataclass(frozen=True)
-class _Topology:
-    """The distinct soil elements of every (wheel, stencil entry) pair."""
-
-    unique: NDArray
-    u_elem: NDArray
-    inverse: NDArray
-    u_volume_factor: NDArray
-    u_thickness_m: NDArray
 
 
 class TerrainModel:
@@ -342,18 +110,10 @@ class TerrainModel:
         self._params = params
         self._configure(params)
         self._grid = self._new_grid()
-        self._stencils: dict[tuple[int, int], _Stencil] = {}
-        self._stack_keys: list[tuple[int, int]] | None = None
-        self._stack_version = 0
-        self._topology_key: tuple[Any, ...] | None = None
+        self._stencils = self._new_stencils()
         self.reset()
 
     # --- construction ---------------------------------------------------------
-    @classmethod
-    def from_yaml(cls, path: str | Path) -> TerrainModel:
-        """Build from a ROS parameters file (vehicle + soil)."""
-        return cls(TerrainParams.from_yaml(path))
-
     @property
     def params(self) -> TerrainParams:
         """Current parameters."""
@@ -363,6 +123,11 @@ class TerrainModel:
     def grid(self) -> SoilGrid:
         """The soil state."""
         return self._grid
+
+    @property
+    def stencils(self) -> StencilCache:
+        """The stencils of the patches and their element indices (for inspection)."""
+        return self._stencils
 
     @property
     def rolling_radius_m(self) -> float:
@@ -387,10 +152,9 @@ class TerrainModel:
         self._load_n.flags.writeable = False
         self._radius_m = p.tire_radius_m
         self._width_m = v["vehicle.tire_width_m"]
-        deflection = v["vehicle.tire_deflection_m"]
-        self._rolling_radius_m = self._radius_m - deflection
-        # The deflected tire's flat contact, a chord at depth delta.
-        self._flat_length_m = 2.0 * math.sqrt(deflection * (2.0 * self._radius_m - deflection))
+        self._deflection_m = v["vehicle.tire_deflection_m"]
+        self._rolling_radius_m = float(
+            physics.rolling_radius_m(self._radius_m, self._deflection_m))
         self._cohesion_pa = p.cohesion_pa
         self._phi_rad = p.friction_angle_rad
         self._k_m = v["soil.shear_modulus_m"]
@@ -402,15 +166,19 @@ class TerrainModel:
         self._law = compaction_law(p)
 
     def _new_grid(self) -> SoilGrid:
-        v = self._params.values
+        p = self._params
         return SoilGrid(
-            v["grid.resolution_m"],
-            v["grid.tile_cells"],
-            v["grid.layer_bottoms_m"],
-            self._params.bulk_density_kg_m3,
-            v["soil.preconsolidation_stress_kpa"] * 1e3,
-            v["grid.coarsen_depth_ratio"],
+            p["grid.resolution_m"],
+            p["grid.tile_cells"],
+            p["grid.layer_bottoms_m"],
+            p.bulk_density_kg_m3,
+            p.preconsolidation_stress_pa,
+            p["grid.coarsen_depth_ratio"],
         )
+
+    def _new_stencils(self) -> StencilCache:
+        return StencilCache(self._grid, width_m=self._width_m,
+                            reach_depth_ratio=self._params["grid.reach_depth_ratio"])
 
     def update_parameters(self, changes: Mapping[str, Any]) -> None:
         """
@@ -432,8 +200,8 @@ class TerrainModel:
         self._params = new
         self._configure(new)
         # Stencils depend on the tire width.
-        self._stencils.clear()
-        self._stack_keys = None
+        if self._width_m != self._stencils.width_m:
+            self._stencils = self._new_stencils()
 
     def reset(self) -> None:
         """Undisturbed soil, zero energies, model time 0."""
@@ -454,59 +222,18 @@ class TerrainModel:
         self._grid.load(path, self._time_s)
 
     # --- geometry -----------------------------------------------------------------
-    def _stencil(self, heading_bin: int, length_bin: int) -> _Stencil:
-        """The elements within reach of a patch of this (heading, length) bin (kept)."""
-        key = (heading_bin, length_bin)
-        st = self._stencils.get(key)
-        if st is not None:
-            return st
-        grid = self._grid
-        half_l = 0.5 * length_bin * _LENGTH_QUANTUM_M
-        half_b = 0.5 * self._width_m
-        angle = (heading_bin + 0.5) * _HEADING_BIN_RAD
-        sdx, sdy, lay, near, half_extent = _stencil_cells(
-            half_l, half_b, math.cos(angle), math.sin(angle), math.sin(0.5 * _HEADING_BIN_RAD),
-            self._params["grid.reach_depth_ratio"], grid.layer_depth_m, grid.layer_cell_m,
-            grid.layer_level)
-        cell = grid.layer_cell_m[lay]
-        values = {
-            "dx": sdx, "dy": sdy, "layer": lay, "level": grid.layer_level[lay],
-            "depth_m": grid.layer_depth_m[lay], "offset_x_m": sdx * cell, "offset_y_m": sdy * cell,
-            "valid": 1.0, "inv_cell_m": 1.0 / cell, "near": near,
-            "thickness_m": grid.layer_thickness_m[lay],
-            "volume_factor": grid.layer_thickness_m[lay] * cell * cell * grid.initial_density_kg_m3,
-        }
-        # Padded to a multiple of the quantum: stencils of neighbouring bins then have one
-        # length, and the set's capacity rarely has to change. Padding repeats the first
-        # element with valid = 0 and near False, so that it adds nothing.
-        n, capacity = len(lay), -(-len(lay) // _PAD_QUANTUM) * _PAD_QUANTUM
-        fields, pad = {}, {}
-        for name, v in values.items():
-            a = np.empty(capacity, dtype=_ENTRY[name])
-            a[:n] = v
-            pad[name] = {"valid": 0.0, "near": False}.get(name, a[0])
-            a[n:] = pad[name]
-            fields[name] = a
-        st = _Stencil(fields=fields, pad=pad, half_extent_cells=half_extent)
-        self._stencils[key] = st
-        return st
-
     def contact_patch(self, sinkage_m: NDArray) -> tuple[NDArray, NDArray]:
         """
         Contact length and forward offset of the patch centre at a sinkage.
 
-        The patch is the deflected tire's flat chord ``2 sqrt(delta (2R - delta))``
-        plus the front arc entering the rut, ``sqrt(z (2R - z))``, which also
-        moves the patch centre forward by half its length.
+        See :func:`terrain_soil.physics.contact_patch`, with this model's tire.
 
         Returns
         -------
         tuple of numpy.ndarray
             (contact length [m], forward offset of the patch centre [m]).
         """
-        z = np.clip(sinkage_m, 0.0, self._radius_m)
-        front = np.sqrt(z * (2.0 * self._radius_m - z))
-        return self._flat_length_m + front, 0.5 * front
+        return physics.contact_patch(sinkage_m, self._radius_m, self._deflection_m)
 
     # --- the step ------------------------------------------------------------------
     def step(self, dt_s: float, wheels: WheelStates) -> StepResult:
@@ -534,7 +261,7 @@ class TerrainModel:
         if not (math.isfinite(dt) and dt > 0.0):
             raise ModelError(f"step length must be a positive number of seconds, got {dt_s!r}")
         n = self._n
-        x, y, heading, vx, vy, spin, yaw_rate = wheels.as_arrays(n)
+        x, y, heading, vx, vy, spin, yaw_rate = _wheel_arrays(wheels, n)
         grid = self._grid
         res = grid.resolution_m
         law = self._law
@@ -551,20 +278,18 @@ class TerrainModel:
 
         # Elements in reach of every wheel, one stencil per (heading, length) bin, as
         # (wheels, elements) arrays so that per-wheel values broadcast as columns.
-        hbin = (np.mod(heading, math.pi) // _HEADING_BIN_RAD).astype(np.int64) % int(
-            round(math.pi / _HEADING_BIN_RAD)
-        )
-        lbin = np.ceil(length / _LENGTH_QUANTUM_M).astype(np.int64)
-        st = self._stencil_set(hbin, lbin)
+        stencils = self._stencils
+        st = stencils.stencil_set(*patch_bins(heading, length))
         depth = st.depth_m
         valid = st.valid
         ccx, ccy = grid.cell_of(pcx, pcy)
-        topo = self._topology(st, ccx, ccy)
+        topo = stencils.topology(ccx, ccy)
         unique, u_elem, inverse = topo.unique, topo.u_elem, topo.inverse
 
         # Element positions in each patch frame: small numbers, so float32 is exact enough.
         f32 = np.float32
-        xi, eta = _patch_frame(ccx, ccy, pcx, pcy, c, s, st.level, st.offset_x_m, st.offset_y_m, res)
+        xi, eta = patch_frame(ccx, ccy, pcx, pcy, c, s, st.level, st.offset_x_m, st.offset_y_m,
+                              res)
         col = lambda a: np.asarray(a, dtype=f32)[:, None]  # noqa: E731 - per-wheel column
         if self._cerruti:
             # The soil carries the reaction of the forces the tire receives.
@@ -575,7 +300,8 @@ class TerrainModel:
             sigma = physics.patch_sigma_z(col(pressure), col(tx), col(ty), col(length),
                                           f32(width), xi, eta, depth)
         else:
-            sigma = self._froehlich_stress(pressure, length, width, xi, eta, depth)
+            sigma = physics.froehlich_patch_sigma_z(pressure, length, width, xi, eta, depth,
+                                                    self._concentration)
             sigma = sigma + physics.patch_sigma_z(0.0, col(tx), col(ty), col(length),
                                                   f32(width), xi, eta, depth)
         sigma = (sigma * valid).ravel().astype(np.float64)
@@ -593,77 +319,25 @@ class TerrainModel:
         u_power = physics.compaction_power_w(u_sigma, rho_old, rho_new, volume, dt)
 
         # Each wheel is charged the power of an element in proportion to its stress there.
-        p_compaction = _share_power(sigma, inverse, u_power, n)
+        p_compaction = share_power(sigma, inverse, u_power, n)
 
         # Sinkage: the compression of the soil under each patch, layer by layer the mean of
         # the cells weighted by the share of each cell inside the patch (a box filter), so
         # that it does not jump as cells enter and leave a patch at an oblique heading.
         u_compression = grid.compression_m(topo.u_thickness_m, rho_new)
-        sinkage = _covered_sinkage(
+        sinkage = covered_sinkage(
             st.near_patch, xi.reshape(-1), eta.reshape(-1), st.inv_cell_m.reshape(-1),
             0.5 * length, 0.5 * width, st.owner_layer.reshape(-1), inverse, u_compression,
             n, grid.n_layers)
 
         result = self._wheel_forces(dt, t1, sinkage, vx, vy, spin, yaw_rate, p_compaction)
         result.extras.update(
-            n_elements=int(n_elements), n_pairs=int(inverse.size),
+            n_elements=int(n_elements),
             stress_pairs=(xi, eta, depth, pressure, length, sigma.reshape(n, -1), valid),
         )
         self._time_s = t1
         self._sinkage = sinkage
         return result
-
-    def _froehlich_stress(self, pressure, length, width, xi, eta, depth) -> NDArray:
-        """Eq. 1 with Froehlich's factor has no closed rectangle form: midpoint rule, 8 x 4."""
-        nx, ny = 8, 4
-        u = (np.arange(nx) + 0.5) / nx - 0.5
-        v = (np.arange(ny) + 0.5) / ny - 0.5
-        share = (pressure * length * width / (nx * ny))[:, None]
-        total = np.zeros(xi.shape)
-        for a in u:
-            for b in v:
-                r = np.hypot(xi - a * length[:, None], eta - b * width)
-                total += physics.boussinesq_sigma_z(share, r, depth, self._concentration)
-        return total
-
-    def _topology(self, st: _StencilSet, ccx: NDArray, ccy: NDArray) -> _Topology:
-        """
-        Element indices of the stencils at these cells, and which pairs share an element.
-
-        Kept while no wheel changes cell or bin: at a 1 kHz step a wheel at 3 m/s
-        stays in a 5 cm cell for about 16 steps.
-        """
-        grid = self._grid
-        key = (self._stack_version, ccx.tobytes(), ccy.tobytes(), grid.generation)
-        if key == self._topology_key:
-            return self._topology_cache
-        u_elem, unique, inverse = grid.stencil_elements(
-            ccx, ccy, st.level, st.dx, st.dy, st.layer, st.half_extent_cells)
-        topo = _Topology(
-            unique=unique, u_elem=u_elem, inverse=inverse,
-            u_volume_factor=st.volume_factor.reshape(-1).take(unique),
-            u_thickness_m=st.thickness_m.reshape(-1).take(unique),
-        )
-        self._topology_key = key
-        self._topology_cache = topo
-        return topo
-
-    def _stencil_set(self, hbin: NDArray, lbin: NDArray) -> _StencilSet:
-        """The stacked stencils for these bins; rows of wheels whose bin changed are replaced."""
-        keys = list(zip(hbin.tolist(), lbin.tolist()))
-        old = self._stack_keys
-        if keys == old:
-            return self._stack
-        stencils = [self._stencil(h, k) for h, k in keys]
-        longest = max(len(st) for st in stencils)
-        if old is None or longest > self._stack.capacity:
-            self._stack = _StencilSet(stencils, self._grid, longest)
-        else:
-            changed = [w for w, (a, b) in enumerate(zip(keys, old)) if a != b]
-            self._stack.set_rows(changed, [stencils[w] for w in changed])
-        self._stack_keys = keys
-        self._stack_version += 1
-        return self._stack
 
     def _wheel_forces(self, dt, t1, sinkage, vx, vy, spin, yaw_rate, p_compaction) -> StepResult:
         n = self._n
@@ -767,140 +441,3 @@ class TerrainModel:
             total_energy_j=float(energy.sum()), max_turning_speed_m_s=self._vehicle_max_speed,
             slide_out_margin=1.0, turn_radius_m=1e9,
         )
-
-
-# --- compiled bookkeeping ------------------------------------------------------------
-@numba.njit("Tuple((int64[:], int64[:], int64[:], boolean[:], int64))(float64, float64, float64, "
-            "float64, float64, float64, float64[:], float64[:], int64[:])", cache=True, nogil=True)
-def _stencil_cells(half_length, half_width, cos_heading, sin_heading, sin_half_bin, reach_ratio,
-                   layer_depth, layer_cell, layer_level):  # pragma: no cover - compiled
-    """
-    The cells of every layer within reach of a patch of one (heading, length) bin.
-
-    Per layer, a cell (dx, dy) of that layer's size, relative to the patch-centre
-    cell, is in reach when its centre lies within ``reach_ratio`` x depth of the
-    patch rectangle, plus slack for the heading bin (a rotation by up to half a bin)
-    and for the patch centre lying anywhere in its cell. ``near`` marks the cells
-    that can overlap the patch. Cells run row by row (dy outer, dx inner), layer
-    after layer.
-
-    Returns
-    -------
-    tuple
-        (dx, dy, layer, near, half extent in columns of the stencil's reach).
-    """
-    half_diag = math.hypot(half_length, half_width)
-    total = 0
-    for k in range(layer_depth.shape[0]):
-        margin = reach_ratio * layer_depth[k] + half_diag * sin_half_bin + layer_cell[k] * math.sqrt(0.5)
-        m = int(math.ceil((half_diag + margin) / layer_cell[k])) + 1
-        total += (2 * m + 1) * (2 * m + 1)
-    dx = np.empty(total, dtype=np.int64)
-    dy = np.empty(total, dtype=np.int64)
-    layer = np.empty(total, dtype=np.int64)
-    near = np.empty(total, dtype=np.bool_)
-    n = 0
-    half_extent = 0
-    for k in range(layer_depth.shape[0]):
-        cell = layer_cell[k]
-        margin = reach_ratio * layer_depth[k] + half_diag * sin_half_bin + cell * math.sqrt(0.5)
-        # Cells that can overlap the patch wherever in its cell the patch centre lies.
-        reach_cell = cell * 1.5 + half_diag * sin_half_bin
-        m = int(math.ceil((half_diag + margin) / cell)) + 1
-        widest = -1
-        for gy in range(-m, m + 1):
-            for gx in range(-m, m + 1):
-                px = gx * cell
-                py = gy * cell
-                xi = cos_heading * px + sin_heading * py
-                eta = -sin_heading * px + cos_heading * py
-                dist = math.hypot(max(abs(xi) - half_length, 0.0), max(abs(eta) - half_width, 0.0))
-                if dist <= margin:
-                    dx[n] = gx
-                    dy[n] = gy
-                    layer[n] = k
-                    near[n] = dist <= reach_cell
-                    n += 1
-                    widest = max(widest, abs(gx), abs(gy))
-        if widest >= 0:
-            # A coarse element's anchor lies up to one cell below the patch-centre cell.
-            half_extent = max(half_extent, (widest + 1) << layer_level[k])
-    return dx[:n], dy[:n], layer[:n], near[:n], half_extent
-
-
-# Element positions and sums over the (wheel, stencil entry) pairs into elements and
-# wheels. No physics here: the stresses, the compaction law and the power come from
-# terrain_soil.physics (NumPy); these loops only place and add up, which NumPy would do
-# in a dozen passes over arrays too small to amortize them.
-
-@numba.njit("UniTuple(float32[:, :], 2)(int64[:], int64[:], float64[:], float64[:], float64[:], "
-            "float64[:], int64[:, :], float32[:, :], float32[:, :], float64)", cache=True, nogil=True)
-def _patch_frame(cell_x, cell_y, centre_x, centre_y, cos_heading, sin_heading, level,
-                 offset_x, offset_y, resolution):  # pragma: no cover - compiled
-    """
-    Every stencil element's position in its patch frame (xi along the heading, eta
-    to its left) [m]: the centre of the element's cell, from the patch centre.
-
-    The cell of the patch centre, a whole number of cells of each layer from the
-    world origin, is taken in float64 relative to the patch centre; the small
-    remainder and the stencil offsets are float32.
-    """
-    rows, width = level.shape
-    xi = np.empty((rows, width), dtype=np.float32)
-    eta = np.empty((rows, width), dtype=np.float32)
-    for r in range(rows):
-        cw = np.float32(cos_heading[r])
-        sw = np.float32(sin_heading[r])
-        for j in range(width):
-            lv = level[r, j]
-            cell = resolution * (1 << lv)
-            ex = np.float32(((cell_x[r] >> lv) + 0.5) * cell - centre_x[r]) + offset_x[r, j]
-            ey = np.float32(((cell_y[r] >> lv) + 0.5) * cell - centre_y[r]) + offset_y[r, j]
-            xi[r, j] = cw * ex + sw * ey
-            eta[r, j] = cw * ey - sw * ex
-    return xi, eta
-
-
-@numba.njit("float64[:](float64[:], int64[:], float64[:], int64)", cache=True, nogil=True)
-def _share_power(sigma, inverse, u_power, n_wheels):  # pragma: no cover - compiled
-    """Per-wheel share of the elements' compaction power, in proportion to each wheel's
-    compressive stress on the element; an element no wheel compresses gives nothing."""
-    total = np.zeros(u_power.shape[0])
-    for p in range(sigma.shape[0]):
-        if sigma[p] > 0.0:
-            total[inverse[p]] += sigma[p]
-    out = np.zeros(n_wheels)
-    per_wheel = sigma.shape[0] // n_wheels
-    for p in range(sigma.shape[0]):
-        if sigma[p] > 0.0:
-            u = inverse[p]
-            out[p // per_wheel] += u_power[u] * (sigma[p] / total[u])
-    return out
-
-
-@numba.njit("float64[:](int64[:], float32[:], float32[:], float32[:], float64[:], float64, int64[:], "
-            "int64[:], float64[:], int64, int64)", cache=True, nogil=True)
-def _covered_sinkage(near, xi, eta, inv_cell, half_length, half_width, owner_layer, inverse,
-                     u_compression, n_wheels, n_layers):  # pragma: no cover - compiled
-    """
-    Sinkage of each wheel: per layer, the mean compression of the cells near its patch
-    weighted by the share of each cell inside the patch, summed over the layers.
-    """
-    per_wheel = xi.shape[0] // n_wheels
-    covered = np.zeros(n_wheels * n_layers)
-    weighted = np.zeros(n_wheels * n_layers)
-    for q in range(near.shape[0]):
-        p = near[q]
-        w = p // per_wheel
-        along = min(max(0.5 + (half_length[w] - abs(xi[p])) * inv_cell[p], 0.0), 1.0)
-        across = min(max(0.5 + (half_width - abs(eta[p])) * inv_cell[p], 0.0), 1.0)
-        cover = along * across
-        if cover > 0.0:
-            b = owner_layer[p]
-            covered[b] += cover
-            weighted[b] += cover * u_compression[inverse[p]]
-    sinkage = np.zeros(n_wheels)
-    for b in range(n_wheels * n_layers):
-        if covered[b] > 0.0:
-            sinkage[b // n_layers] += weighted[b] / covered[b]
-    return sinkage

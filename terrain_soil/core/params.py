@@ -20,6 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from terrain_soil.physics.constants import STANDARD_GRAVITY_M_S2
 import yaml
 
 __all__ = [
@@ -275,7 +276,9 @@ def _check_range(spec: ParamSpec, value: Any) -> None:
 
 
 def _check_consistency(values: Mapping[str, Any]) -> None:
-    """Checks that involve more than one parameter."""
+    """Checks that involve more than one parameter (and the non-empty state file path)."""
+    if not str(values["soil_state_file"]).strip():
+        raise ParamError("soil_state_file must be a non-empty path")
     names = values["vehicle.wheel_names"]
     if not names:
         raise ParamError("vehicle.wheel_names is empty; list at least one wheel")
@@ -403,14 +406,15 @@ def load_yaml(path: str | Path, *, node_name: str = NODE_NAME) -> dict[str, Any]
     for section in sections or [tree]:
         flat.update(_flatten(section))
     # Parameters the node does not own (use_sim_time, qos overrides) belong to rclpy.
-    flat = {k: v for k, v in flat.items() if k in _BY_NAME or not _is_ros_builtin(k)}
+    flat = {k: v for k, v in flat.items() if k in _BY_NAME or not is_ros_builtin(k)}
     try:
         return validate(flat)
     except ParamError as err:
         raise ParamError(f"{path}: {err}") from err
 
 
-def _is_ros_builtin(name: str) -> bool:
+def is_ros_builtin(name: str) -> bool:
+    """Parameters that rclpy owns, not terrain_soil (``use_sim_time``, ``qos_overrides.*``)."""
     return name in ("use_sim_time", "start_type_description_service") or name.startswith("qos_overrides")
 
 
@@ -441,34 +445,81 @@ class TerrainParams:
     def __getitem__(self, name: str) -> Any:
         return self.values[name]
 
-    # SI views used by the model.
+    # SI views: the one place where the units of the schema are converted.
     @property
     def wheel_names(self) -> list[str]:
+        """Wheel names, axle 1 first."""
         return list(self.values["vehicle.wheel_names"])
 
     @property
+    def vehicle_weight_n(self) -> float:
+        """Vehicle weight [N]."""
+        return self.values["vehicle.weight_kn"] * 1e3
+
+    @property
     def wheel_load_n(self) -> float:
-        return self.values["vehicle.weight_kn"] * 1e3 / len(self.wheel_names)
+        """Normal load of each wheel, an equal share of the weight [N]."""
+        return self.vehicle_weight_n / len(self.wheel_names)
 
     @property
     def tire_radius_m(self) -> float:
+        """Undeflected tire radius [m]."""
         return self.values["vehicle.tire_diameter_m"] / 2.0
 
     @property
+    def rating_cone_index_pa(self) -> float:
+        """Rating cone index RCI [Pa]."""
+        return self.values["soil.rci_kpa"] * 1e3
+
+    @property
     def cohesion_pa(self) -> float:
+        """Cohesion c [Pa]."""
         return self.values["soil.cohesion_kpa"] * 1e3
 
     @property
     def friction_angle_rad(self) -> float:
+        """Angle of internal friction phi [rad]."""
         return math.radians(self.values["soil.friction_angle_deg"])
 
     @property
     def bulk_density_kg_m3(self) -> float:
+        """Bulk density of the undisturbed soil [kg/m^3]."""
         return self.values["soil.bulk_density_g_cm3"] * 1e3
 
     @property
     def unit_weight_n_per_m3(self) -> float:
-        return self.bulk_density_kg_m3 * 9.80665
+        """Unit weight of the undisturbed soil, gamma = rho g [N/m^3]."""
+        return self.bulk_density_kg_m3 * STANDARD_GRAVITY_M_S2
+
+    @property
+    def rebound_kg_m3(self) -> float:
+        """Rebound constant R_b of the compaction law [kg/m^3]."""
+        return self.values["soil.rebound_g_cm3"] * 1e3
+
+    @property
+    def compression_index_kg_m3(self) -> float:
+        """Compression index C of Eq. 3, density per decade of stress [kg/m^3]."""
+        return self.values["soil.compression_index_g_cm3"] * 1e3
+
+    @property
+    def preconsolidation_stress_pa(self) -> float:
+        """Largest stress the undisturbed soil has carried, sigma_k of Eq. 3 [Pa]."""
+        return self.values["soil.preconsolidation_stress_kpa"] * 1e3
+
+    @property
+    def saturation(self) -> float:
+        """Degree of saturation S_1 of Eq. 3, a fraction [-]."""
+        return self.values["soil.saturation_pct"] / 100.0
+
+    @property
+    def reference_saturation(self) -> float:
+        """Saturation S_k at which the virgin curve was measured (Eq. 3), a fraction [-]."""
+        return self.values["soil.reference_saturation_pct"] / 100.0
+
+    @property
+    def saturation_slope_kg_m3(self) -> float:
+        """S_T of Eq. 3, density change per unit degree of saturation [kg/m^3]."""
+        return self.values["soil.saturation_slope_g_cm3"] * 1e3
 
 
 def markdown_table() -> str:

@@ -21,7 +21,6 @@ import argparse
 import signal
 import subprocess
 import sys
-import threading
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -30,8 +29,13 @@ from typing import Any
 
 import numpy as np
 
-from terrain_soil.bag.evaluate import OUTPUT_BAG_NAME, format_wheel_table, jazzy_typestore, log_from_output_messages, summarize, write_outputs
-from terrain_soil.bridge.topics import load_topic_config, msg_config_dir
+from terrain_soil.bag.typestore import jazzy_typestore
+from terrain_soil.bag.writer import OUTPUT_BAG_NAME
+from terrain_soil.bridge.messages import decode_soil_map
+from terrain_soil.report.log import log_from_output_messages
+from terrain_soil.report.outputs import write_outputs
+from terrain_soil.report.summary import format_wheel_table, summarize
+from terrain_soil.bridge.topics import TopicSpec, load_topic_config, msg_config_dir
 from terrain_soil.ros.env import loopback_env, reserve_domain_id, set_loopback_env
 from terrain_soil.core.params import ParamError, TerrainParams
 from terrain_soil.demo.scenarios import DEFAULT_SCENARIO, ScenarioError, get_scenario
@@ -71,47 +75,19 @@ class _Recorder:
     """This process's rclpy side: records the node's outputs and the vehicle's odometry."""
 
     def __init__(self, params: TerrainParams) -> None:
-        import rclpy
-        from nav_msgs.msg import Odometry
-        from rclpy.executors import SingleThreadedExecutor
-        from rclpy.parameter import Parameter
-        from rclpy.qos import QoSProfile
+        from terrain_soil.ros.replay import OutputRecorder, SimTimeSidecar
 
-        from terrain_soil.ros.replay import OutputRecorder
-
-        self._rclpy = rclpy
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context)
-        sim_time = Parameter("use_sim_time", Parameter.Type.BOOL, True)
-        self.node = rclpy.create_node("terrain_soil_demo_recorder", context=self.context,
-                                      parameter_overrides=[sim_time])
-        self.outputs = OutputRecorder(self.node, params)
-        self.poses: list[tuple[int, float, float]] = []
-        odom_topic = load_topic_config()["inputs"]["odometry"]["topic"]
-        self.node.create_subscription(Odometry, odom_topic, self._on_odom, QoSProfile(depth=1000))
-        self._executor = SingleThreadedExecutor(context=self.context)
-        self._executor.add_node(self.node)
-        self._thread = threading.Thread(target=self._executor.spin, daemon=True)
-        self._thread.start()
-
-    def _on_odom(self, msg: Any) -> None:
-        t_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-        self.poses.append((t_ns, msg.pose.pose.position.x, msg.pose.pose.position.y))
+        self._sidecar = SimTimeSidecar("terrain_soil_demo_recorder")
+        self.outputs = OutputRecorder(self._sidecar.node, params, record_poses=True)
+        self._sidecar.start()
 
     def wait_for_node(self, topic: str, timeout_s: float) -> None:
-        deadline = time.monotonic() + timeout_s
-        while self.node.count_publishers(topic) == 0:
-            if time.monotonic() > deadline:
-                raise DemoError(f"the terrain node did not come up: nobody publishes {topic} after "
-                                f"{timeout_s:g} s")
-            time.sleep(0.05)
+        if not self._sidecar.wait_for_publisher(topic, timeout_s):
+            raise DemoError(f"the terrain node did not come up: nobody publishes {topic} after "
+                            f"{timeout_s:g} s")
 
     def close(self) -> None:
-        self._executor.shutdown(timeout_sec=2.0)
-        # The spin thread must be gone before the node and the context it waits on.
-        self._thread.join(timeout=5.0)
-        self.node.destroy_node()
-        self._rclpy.try_shutdown(context=self.context)
+        self._sidecar.close()
 
 
 def _stop(proc: subprocess.Popen[bytes] | None, timeout_s: float = 10.0) -> None:
@@ -130,10 +106,8 @@ def _rut_columns(maps: list[tuple[int, Any]], resolution_m: float) -> dict[str, 
     """Soil columns from the node's soil-map clouds, the newest value of every column kept."""
     newest: dict[tuple[int, int], tuple[float, float, float]] = {}
     for _, cloud in maps:
-        dtype = np.dtype([(f.name, "<f4") for f in cloud.fields])
-        points = np.frombuffer(bytes(cloud.data), dtype=dtype)
-        for x, y, rut in zip(points["x"].astype(float), points["y"].astype(float),
-                             points["rut_depth"].astype(float)):
+        points = decode_soil_map(cloud)
+        for x, y, rut in zip(points["x_m"], points["y_m"], points["rut_depth_m"]):
             newest[(int(np.floor(x / resolution_m)), int(np.floor(y / resolution_m)))] = (x, y, rut)
     values = np.array(list(newest.values()), dtype=float).reshape(-1, 3)
     return {"x_m": values[:, 0], "y_m": values[:, 1], "rut_depth_m": values[:, 2]}
@@ -181,7 +155,6 @@ def run_demo(out_dir: Path, params_file: Path, *, scenario: str = DEFAULT_SCENAR
     set_loopback_env(domain)
     env = loopback_env(domain)
     cfg = load_topic_config()
-    outputs = cfg["outputs"]
     node_cmd = [sys.executable, "-m", "terrain_soil.ros.node", "--ros-args", "--params-file",
                 str(params_file), "-p", "use_sim_time:=true"]
     vehicle_cmd = [sys.executable, "-m", "terrain_soil.demo.vehicle", "--scenario", plan.name,
@@ -199,7 +172,7 @@ def run_demo(out_dir: Path, params_file: Path, *, scenario: str = DEFAULT_SCENAR
         with open(logs / "node.log", "wb") as node_log, open(logs / "vehicle.log", "wb") as vehicle_log:
             node_proc = subprocess.Popen(node_cmd, env=env, stdout=node_log, stderr=subprocess.STDOUT)
             recorder = _Recorder(params)
-            recorder.wait_for_node(outputs["wheel_snapshot"]["topic"], 60.0)
+            recorder.wait_for_node(cfg.wheel_snapshot.topic, 60.0)
             vehicle_proc = subprocess.Popen(vehicle_cmd, env=env, stdout=vehicle_log,
                                             stderr=subprocess.STDOUT)
             try:
@@ -221,21 +194,20 @@ def run_demo(out_dir: Path, params_file: Path, *, scenario: str = DEFAULT_SCENAR
     finally:
         _stop(vehicle_proc)
         _stop(node_proc)
-        if recorder is not None and recorder.context.ok():
+        if recorder is not None:
             recorder.close()
     store = jazzy_typestore()
 
-    def decode(key: str) -> list[tuple[int, Any]]:
-        topic, msgtype = outputs[key]["topic"], outputs[key]["type"]
-        return [(t, store.deserialize_cdr(raw, msgtype)) for t, raw in recorded.messages[topic]]
+    def decode(spec: TopicSpec) -> list[tuple[int, Any]]:
+        return [(t, store.deserialize_cdr(raw, spec.type)) for t, raw in recorded.messages[spec.topic]]
 
-    snapshots, totals = decode("wheel_snapshot"), decode("vehicle_totals")
+    snapshots, totals = decode(cfg.wheel_snapshot), decode(cfg.vehicle_totals)
     if not snapshots:
         raise DemoError(f"the terrain node sent no snapshots; see {logs / 'node.log'}")
     log = log_from_output_messages(params.wheel_names, snapshots, totals,
-                                            poses=sorted(recorder.poses))
+                                            poses=sorted(recorder.outputs.poses))
     resolution = params["grid.resolution_m"]
-    columns = _rut_columns(decode("soil_map"), resolution)
+    columns = _rut_columns(decode(cfg.soil_map), resolution)
     span_s = (snapshots[-1][0] - snapshots[0][0]) * 1e-9
     summary = summarize(log, duration_s=span_s, rate_hz=params["update_rate_hz"], extra={
         "scenario": plan.name, "source": "live: terrain_soil node with terrain_soil_demo_vehicle",

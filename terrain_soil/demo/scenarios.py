@@ -24,6 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from terrain_soil.core.params import TerrainParams
+from terrain_soil.physics import STANDARD_GRAVITY_M_S2
 
 __all__ = [
     "DEFAULT_SCENARIO",
@@ -40,7 +41,6 @@ __all__ = [
 #: The scenario of ``terrain-soil-demo`` and of ``terrain_soil_demo_vehicle`` without --scenario.
 DEFAULT_SCENARIO = "figure_eight"
 
-_GRAVITY_M_S2 = 9.80665
 _CIRCLE_RE = re.compile(r"^circle_r(?P<radius>\d+(?:\.\d+)?)_v(?P<speed>\d+(?:\.\d+)?)$")
 
 
@@ -245,7 +245,7 @@ class ScenarioRunner:
     params: TerrainParams
     start_time_s: float = 1.0
     speed_gain_1_s: float = 1.0
-    max_drive_accel_m_s2: float = 0.3 * _GRAVITY_M_S2
+    max_drive_accel_m_s2: float = 0.3 * STANDARD_GRAVITY_M_S2
     start_pose: tuple[float, float, float] = (0.0, 0.0, 0.0)
     _leg: int = field(init=False, default=0)
     _s_m: float = field(init=False, default=0.0)
@@ -261,7 +261,7 @@ class ScenarioRunner:
         self._wx = np.asarray(p["vehicle.wheel_x_m"], dtype=float)
         self._wy = np.asarray(p["vehicle.wheel_y_m"], dtype=float)
         self._rolling_radius_m = p.tire_radius_m - p["vehicle.tire_deflection_m"]
-        self.mass_kg = p["vehicle.weight_kn"] * 1e3 / _GRAVITY_M_S2
+        self.mass_kg = p.vehicle_weight_n / STANDARD_GRAVITY_M_S2
         self._angle = np.zeros(len(self._wx))
         self._t_s = self.start_time_s
         self._pose = tuple(float(v) for v in self.start_pose)

@@ -19,8 +19,6 @@ The kinematics live in :mod:`terrain_soil.demo.scenarios`; this module is an ada
 from __future__ import annotations
 
 import argparse
-import math
-import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -28,9 +26,10 @@ from typing import Any
 
 import numpy as np
 
-from terrain_soil.bridge.messages import s_to_stamp
+from terrain_soil.bridge.input_messages import clock_msg, sample_input_msgs
 from terrain_soil.bridge.topics import load_topic_config
 from terrain_soil.core.params import ParamError, TerrainParams
+from terrain_soil.ros.env import loopback_env_missing
 from terrain_soil.demo.scenarios import (
     DEFAULT_SCENARIO,
     ScenarioError,
@@ -111,7 +110,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def _write_bag(args: argparse.Namespace, params: TerrainParams, scenario: Any) -> int:
     # Only this path needs rosbags; the live path needs rclpy only.
-    from terrain_soil.bag.evaluate import BagEvalError, write_input_bag
+    from terrain_soil.bag.errors import BagEvalError
+    from terrain_soil.bag.writer import write_input_bag
 
     if args.write_bag.exists():
         print(f"terrain_soil_demo_vehicle: error: {args.write_bag} exists; choose a new folder",
@@ -133,10 +133,10 @@ def _run_live(args: argparse.Namespace, params: TerrainParams, scenario: Any,
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
-    if "FASTRTPS_DEFAULT_PROFILES_FILE" not in os.environ or "ROS_DOMAIN_ID" not in os.environ:
-        print("terrain_soil_demo_vehicle: warning: FASTRTPS_DEFAULT_PROFILES_FILE / ROS_DOMAIN_ID "
-              "not set; DDS traffic may leave this machine (see terrain_soil.ros.env)",
-              file=sys.stderr)
+    missing = loopback_env_missing()
+    if missing:
+        print(f"terrain_soil_demo_vehicle: warning: {missing} not set; DDS traffic may leave "
+              "this machine (see terrain_soil.ros.env)", file=sys.stderr)
     rclpy.init(args=["terrain_soil_demo_vehicle", *ros_args])
     node = None
     try:
@@ -152,36 +152,25 @@ def _run_live(args: argparse.Namespace, params: TerrainParams, scenario: Any,
         rclpy.try_shutdown()
 
 
-def _qos(profile: dict[str, Any]) -> Any:
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-
-    return QoSProfile(
-        depth=int(profile.get("depth", 10)),
-        history=HistoryPolicy.KEEP_LAST,
-        reliability=(ReliabilityPolicy.BEST_EFFORT if profile.get("reliability") == "best_effort"
-                     else ReliabilityPolicy.RELIABLE),
-        durability=(DurabilityPolicy.TRANSIENT_LOCAL if profile.get("durability") == "transient_local"
-                    else DurabilityPolicy.VOLATILE),
-    )
-
-
 def _make_node_class() -> type:
-    from builtin_interfaces.msg import Time
-    from geometry_msgs.msg import Quaternion, WrenchStamped
+    from geometry_msgs.msg import WrenchStamped
     from nav_msgs.msg import Odometry
     from rclpy.node import Node
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import JointState
+
+    from terrain_soil.ros.message_types import MESSAGE_TYPES
+    from terrain_soil.ros.qos import qos_profile
 
     class DemoVehicle(Node):
         """Publishes the scenario's clock, joints and odometry; reads the wheel wrenches."""
 
         def __init__(self, params: TerrainParams, scenario: Any, args: argparse.Namespace) -> None:
             super().__init__(NODE_NAME)
-            cfg = load_topic_config()
-            qos = cfg["qos"]
-            inputs = cfg["inputs"]
-            reliable = _qos(qos["reliable"])
+            topics = load_topic_config()
+            self._topics = topics
+            self._types = MESSAGE_TYPES
+            reliable = qos_profile(topics.wheel_snapshot.qos)
             self.done = False
             self._dt_s = 1.0 / args.clock_rate_hz
             self._publish_every = max(1, int(round(args.clock_rate_hz / args.rate_hz)))
@@ -194,20 +183,14 @@ def _make_node_class() -> type:
             self._start_ticks = int(round(args.start_delay_s * args.clock_rate_hz * args.real_time_factor))
             self._force_x_n = np.zeros(len(params.wheel_names))
             self._pub_clock = self.create_publisher(Clock, "/clock", reliable)
-            self._pub_joint = self.create_publisher(JointState, inputs["joint_states"]["topic"], reliable)
-            self._pub_odom = self.create_publisher(Odometry, inputs["odometry"]["topic"], reliable)
-            wrench_topic = cfg["outputs"]["wheel_wrench"]["topic"]
-            self._first_wrench_topic = wrench_topic.format(wheel=params.wheel_names[0])
+            self._pub_joint = self.create_publisher(JointState, topics.joint_states.topic, reliable)
+            self._pub_odom = self.create_publisher(Odometry, topics.odometry.topic, reliable)
+            self._first_wrench_topic = topics.wheel_wrench.name(wheel=params.wheel_names[0])
             self._wait_ticks = int(round(30.0 * args.clock_rate_hz * args.real_time_factor))
             for k, wheel in enumerate(params.wheel_names):
-                self.create_subscription(WrenchStamped, wrench_topic.format(wheel=wheel),
+                self.create_subscription(WrenchStamped, topics.wheel_wrench.name(wheel=wheel),
                                          lambda msg, k=k: self._on_wrench(k, msg),
-                                         _qos(qos[cfg["outputs"]["wheel_wrench"]["qos"]]))
-            self._time_msg = Time
-            self._quat = Quaternion
-            self._clock_msg = Clock
-            self._joint_msg = JointState
-            self._odom_msg = Odometry
+                                         qos_profile(topics.wheel_wrench.qos))
             self.create_timer(self._dt_s / args.real_time_factor, self._on_tick)
             self.get_logger().info(
                 f"scenario {scenario.name}: {scenario.description} "
@@ -221,36 +204,15 @@ def _make_node_class() -> type:
         def _on_wrench(self, index: int, msg: Any) -> None:
             self._force_x_n[index] = msg.wrench.force.x
 
-        def _stamp(self, time_s: float) -> Any:
-            sec, nsec = s_to_stamp(time_s)
-            return self._time_msg(sec=sec, nanosec=nsec)
-
         def _publish(self, sample: Any) -> None:
-            stamp = self._stamp(sample.time_s)
             self._tick += 1
-            if self._tick % self._publish_every:
-                self._pub_clock.publish(self._clock_msg(clock=stamp))
-                return
-            js = self._joint_msg()
-            js.header.stamp = stamp
-            js.header.frame_id = "base_link"
-            js.name = self._joints
-            js.position = [float(v) for v in sample.wheel_angle_rad]
-            js.velocity = [float(v) for v in sample.spin_rad_s]
-            self._pub_joint.publish(js)
-            od = self._odom_msg()
-            od.header.stamp = stamp
-            od.header.frame_id = "odom"
-            od.child_frame_id = "base_link"
-            od.pose.pose.position.x = float(sample.x_m)
-            od.pose.pose.position.y = float(sample.y_m)
-            od.pose.pose.orientation = self._quat(x=0.0, y=0.0, z=math.sin(0.5 * sample.yaw_rad),
-                                                  w=math.cos(0.5 * sample.yaw_rad))
-            od.twist.twist.linear.x = float(sample.vx_m_s)
-            od.twist.twist.angular.z = float(sample.yaw_rate_rad_s)
-            self._pub_odom.publish(od)
+            if self._tick % self._publish_every == 0:
+                joints, odom = sample_input_msgs(self._types, sample, self._joints,
+                                                 world_frame=self._topics.world_frame)
+                self._pub_joint.publish(joints)
+                self._pub_odom.publish(odom)
             # Inputs go out before the clock, so the node's tick at this time already has them.
-            self._pub_clock.publish(self._clock_msg(clock=stamp))
+            self._pub_clock.publish(clock_msg(self._types, sample.time_s))
 
         def _on_tick(self) -> None:
             if self.done:
@@ -262,7 +224,7 @@ def _make_node_class() -> type:
                     self._start_ticks -= 1
                 else:
                     self._wait_ticks -= 1
-                self._pub_clock.publish(self._clock_msg(clock=self._stamp(self._runner.start_time_s)))
+                self._pub_clock.publish(clock_msg(self._types, self._runner.start_time_s))
                 return
             runner = self._runner
             if runner.finished:

@@ -12,21 +12,23 @@ from terrain_soil.physics.bulldozing import (
     passive_bulldozing_force,
 )
 from terrain_soil.physics.compaction import (
-    CompactionLaw,
     compaction_power_w,
     compaction_step,
+    CompactionLaw,
     virgin_compression_density,
 )
+from terrain_soil.physics.constants import STANDARD_GRAVITY_M_S2
+from terrain_soil.physics.contact import contact_patch, flat_contact_length_m, rolling_radius_m
 from terrain_soil.physics.shear import janosi_hanamoto_shear_stress, janosi_hanamoto_thrust
 from terrain_soil.physics.stress import (
     boussinesq_sigma_z,
     cerruti_sigma_z,
+    froehlich_patch_sigma_z,
     patch_sigma_z,
     rectangle_shear_sigma_z,
     rectangle_sigma_z,
 )
 from terrain_soil.physics.turning import (
-    STANDARD_GRAVITY_M_S2,
     lateral_bulldozing_capacity_n,
     lateral_displacement_m,
     lateral_force_demand_n,
@@ -42,8 +44,11 @@ __all__ = [
     "cerruti_sigma_z",
     "compaction_power_w",
     "compaction_step",
+    "contact_patch",
     "failure_plane_angle_rad",
+    "flat_contact_length_m",
     "flow_value",
+    "froehlich_patch_sigma_z",
     "janosi_hanamoto_shear_stress",
     "janosi_hanamoto_thrust",
     "lateral_bulldozing_capacity_n",
@@ -57,5 +62,6 @@ __all__ = [
     "patch_sigma_z",
     "rectangle_shear_sigma_z",
     "rectangle_sigma_z",
+    "rolling_radius_m",
     "virgin_compression_density",
 ]

@@ -27,6 +27,7 @@ __all__ = [
     "rectangle_sigma_z",
     "rectangle_shear_sigma_z",
     "patch_sigma_z",
+    "froehlich_patch_sigma_z",
 ]
 
 
@@ -324,3 +325,57 @@ def patch_sigma_z(
         np.asarray(pressure_pa) * (angles + algebraic)
         + zz * (np.asarray(shear_x_pa) * along_x + np.asarray(shear_y_pa) * along_y)
     ) * (1.0 / (2.0 * np.pi))
+
+
+def froehlich_patch_sigma_z(
+    pressure_pa: ArrayLike,
+    length_m: ArrayLike,
+    width_m: ArrayLike,
+    x_m: ArrayLike,
+    y_m: ArrayLike,
+    depth_m: ArrayLike,
+    concentration: ArrayLike,
+) -> NDArray[np.float64]:
+    """
+    Vertical stress below a uniformly loaded patch with Froehlich's concentration factor.
+
+    Eq. 1 with a factor other than 3 has no closed rectangle form, so the patch
+    load is split into 8 x 4 point loads at the centres of equal sub-rectangles
+    (midpoint rule) and :func:`boussinesq_sigma_z` of each is summed.
+
+    Parameters
+    ----------
+    pressure_pa : array_like
+        Uniform normal pressure of each patch, shape (patches,) [Pa].
+    length_m : array_like
+        Patch length along x, shape (patches,) [m].
+    width_m : float
+        Patch width along y [m].
+    x_m, y_m : array_like
+        Points relative to the patch centre, shape (patches, points) [m].
+    depth_m : array_like
+        Depth of the points, > 0, shape (patches, points) [m].
+    concentration : float
+        Froehlich concentration factor nu [-].
+
+    Returns
+    -------
+    numpy.ndarray
+        Vertical stress, compression positive, shape (patches, points) [Pa].
+
+    References
+    ----------
+    Paper Eq. (1); [2], [5].
+    """
+    nx, ny = 8, 4
+    u = (np.arange(nx) + 0.5) / nx - 0.5
+    v = (np.arange(ny) + 0.5) / ny - 0.5
+    x, y = np.asarray(x_m), np.asarray(y_m)
+    length = np.asarray(length_m)
+    share = (np.asarray(pressure_pa) * length * width_m / (nx * ny))[:, None]
+    total = np.zeros(x.shape)
+    for a in u:
+        for b in v:
+            r = np.hypot(x - a * length[:, None], y - b * width_m)
+            total += boussinesq_sigma_z(share, r, depth_m, concentration)
+    return total

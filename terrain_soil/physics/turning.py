@@ -24,9 +24,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from terrain_soil.physics.bulldozing import passive_bulldozing_force
+from terrain_soil.physics.constants import STANDARD_GRAVITY_M_S2
 
 __all__ = [
-    "STANDARD_GRAVITY_M_S2",
     "lateral_force_demand_n",
     "lateral_shear_capacity_n",
     "lateral_bulldozing_capacity_n",
@@ -35,7 +35,6 @@ __all__ = [
     "max_turning_speed_m_s",
 ]
 
-STANDARD_GRAVITY_M_S2 = 9.80665
 _BELOW_ONE = float(np.nextafter(1.0, 0.0))
 
 

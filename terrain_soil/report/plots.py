@@ -8,7 +8,7 @@ figures are built with :class:`matplotlib.figure.Figure` on a
 ``pyplot``, so no global backend or figure state is touched.
 
 Functions are grouped by the tool that uses them and named after it:
-``plot_paper_*`` for :mod:`terrain_soil.paper.reproduction`.
+``plot_paper_*`` for :mod:`terrain_soil.paper.figures`.
 """
 
 from __future__ import annotations

@@ -18,7 +18,8 @@ from collections.abc import Mapping, MutableMapping
 
 from terrain_soil.bridge.topics import msg_config_dir
 
-__all__ = ["DOMAIN_ID_MAX", "domain_id_for", "loopback_env", "reserve_domain_id", "set_loopback_env"]
+__all__ = ["DOMAIN_ID_MAX", "domain_id_for", "loopback_env", "loopback_env_missing", "reserve_domain_id",
+           "set_loopback_env"]
 
 #: Largest ROS domain id that maps to valid UDP ports with the default port base.
 DOMAIN_ID_MAX = 101
@@ -134,3 +135,15 @@ def set_loopback_env(domain_id: int, environ: MutableMapping[str, str] | None = 
         target.pop(name, None)
     target.update(env)
     return env
+
+
+def loopback_env_missing(environ: Mapping[str, str] | None = None) -> str:
+    """
+    The loopback variables missing from ``environ`` (default ``os.environ``), '' when set.
+
+    A process that starts rclpy checks this first: without the loopback profile
+    Fast DDS discovery goes out of every interface.
+    """
+    environ = os.environ if environ is None else environ
+    return ', '.join(k for k in ('FASTRTPS_DEFAULT_PROFILES_FILE', 'ROS_DOMAIN_ID')
+                     if k not in environ)

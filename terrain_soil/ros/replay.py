@@ -30,11 +30,15 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
-from terrain_soil.bag.evaluate import BagEvalError, OutputBagWriter, bag_topics, iter_messages, select_topics
+from terrain_soil.bag.errors import BagEvalError
+from terrain_soil.bag.reader import bag_topics, iter_messages, select_topics
+from terrain_soil.bag.writer import OutputBagWriter
 from terrain_soil.bridge.topics import load_topic_config
+from terrain_soil.ros.env import loopback_env_missing
 from terrain_soil.core.params import TerrainParams
 
-__all__ = ["OutputRecorder", "ReplayError", "message_class", "replay_bag", "wait_for_subscribers"]
+__all__ = ["OutputRecorder", "ReplayError", "SimTimeSidecar", "message_class", "replay_bag",
+           "wait_for_subscribers"]
 
 _RELIABLE_DEEP = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST,
                             reliability=ReliabilityPolicy.RELIABLE,
@@ -46,6 +50,59 @@ _LATCHED = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
 
 class ReplayError(RuntimeError):
     """The replay could not start (no subscriber, unknown message type)."""
+
+
+class SimTimeSidecar:
+    """
+    A node on ``use_sim_time`` in a context of its own, spun by a background thread.
+
+    What the replay and the demo run beside the terrain node to publish and record.
+    Set the loopback DDS environment (:mod:`terrain_soil.ros.env`) first.
+
+    Parameters
+    ----------
+    name : str
+        Node name.
+    """
+
+    def __init__(self, name: str) -> None:
+        from rclpy.executors import SingleThreadedExecutor
+
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node(name, context=self.context, parameter_overrides=[
+            Parameter("use_sim_time", Parameter.Type.BOOL, True)])
+        self._executor = SingleThreadedExecutor(context=self.context)
+        self._executor.add_node(self.node)
+        self._thread = threading.Thread(target=self._executor.spin, daemon=True)
+
+    def start(self) -> None:
+        """Start spinning (after the subscriptions are made)."""
+        self._thread.start()
+
+    def wait_for_publisher(self, topic: str, timeout_s: float) -> bool:
+        """Wait until someone publishes ``topic``; False after ``timeout_s`` of wall time."""
+        deadline = time.monotonic() + timeout_s
+        while self.node.count_publishers(topic) == 0:
+            if time.monotonic() > deadline:
+                return False
+            time.sleep(0.05)
+        return True
+
+    def stop_spinning(self) -> None:
+        """Stop the executor (the node stays, e.g. to write what it recorded)."""
+        self._executor.shutdown(timeout_sec=2.0)
+        # The spin thread must be gone before the node and the context it waits on.
+        if self._thread.is_alive():
+            self._thread.join(timeout=5.0)
+
+    def close(self) -> None:
+        """Stop spinning, destroy the node and shut the context down (idempotent)."""
+        if not self.context.ok():
+            return
+        self.stop_spinning()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
 
 
 def message_class(msgtype: str) -> type:
@@ -168,29 +225,41 @@ class OutputRecorder:
         Node for the subscriptions; give it ``use_sim_time`` to stamp in simulated time.
     params : TerrainParams
         Wheel names (the wrench topics).
+    record_poses : bool, default False
+        Also keep the vehicle's odometry positions in :attr:`poses`
+        (``(stamp_ns, x_m, y_m)``), e.g. for the rut map's path.
     """
 
     node: Node
     params: TerrainParams
+    record_poses: bool = False
     messages: dict[str, list[tuple[int, bytes]]] = field(default_factory=dict)
+    poses: list[tuple[int, float, float]] = field(default_factory=list)
 
     def __post_init__(self) -> None:
         cfg = load_topic_config()
-        outputs = cfg["outputs"]
         self.topics: dict[str, str] = {
-            outputs[key]["topic"]: outputs[key]["type"]
-            for key in ("wheel_snapshot", "vehicle_totals", "layout", "soil_map")
+            spec.topic: spec.type
+            for spec in (cfg.wheel_snapshot, cfg.vehicle_totals, cfg.layout, cfg.soil_map)
         }
         for wheel in self.params.wheel_names:
-            wrench = outputs["wheel_wrench"]
-            self.topics[wrench["topic"].format(wheel=wheel)] = wrench["type"]
+            self.topics[cfg.wheel_wrench.name(wheel=wheel)] = cfg.wheel_wrench.type
         self._lock = threading.Lock()
         for topic, msgtype in self.topics.items():
             self.messages[topic] = []
-            qos = _LATCHED if topic == outputs["layout"]["topic"] else _RELIABLE_DEEP
+            qos = _LATCHED if topic == cfg.layout.topic else _RELIABLE_DEEP
             self.node.create_subscription(message_class(msgtype), topic,
                                           lambda raw, topic=topic: self._on_message(topic, raw),
                                           qos, raw=True)
+        if self.record_poses:
+            self.node.create_subscription(message_class(cfg.odometry.type), cfg.odometry.topic,
+                                          self._on_odometry, _RELIABLE_DEEP)
+
+    def _on_odometry(self, msg: Any) -> None:
+        stamp = msg.header.stamp
+        with self._lock:
+            self.poses.append((stamp.sec * 1_000_000_000 + stamp.nanosec,
+                               msg.pose.pose.position.x, msg.pose.pose.position.y))
 
     def _on_message(self, topic: str, raw: bytes) -> None:
         with self._lock:
@@ -242,15 +311,13 @@ def build_parser() -> Any:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Replay and record; 0 on success, 2 when the bag or the node is not usable."""
-    import os
     import sys
 
-    from rclpy.executors import SingleThreadedExecutor
-
     args = build_parser().parse_args(argv)
-    if "FASTRTPS_DEFAULT_PROFILES_FILE" not in os.environ or "ROS_DOMAIN_ID" not in os.environ:
-        print("replay: error: set the loopback DDS environment first (terrain_soil.ros.env)",
-              file=sys.stderr)
+    missing = loopback_env_missing()
+    if missing:
+        print(f"replay: error: {missing} not set; set the loopback DDS environment first "
+              "(terrain_soil.ros.env)", file=sys.stderr)
         return 2
     try:
         params = TerrainParams.from_yaml(args.params)
@@ -260,35 +327,23 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"replay: error: {err}", file=sys.stderr)
         return 2
     topics = [t for t in (selection.joint_topic, selection.odom_topic, selection.pose_topic) if t]
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    node = rclpy.create_node("terrain_soil_replay", context=context, parameter_overrides=[
-        Parameter("use_sim_time", Parameter.Type.BOOL, True)])
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(node)
-    spinner = threading.Thread(target=executor.spin, daemon=True)
+    sidecar = SimTimeSidecar("terrain_soil_replay")
     try:
-        recorder = OutputRecorder(node, params)
-        spinner.start()
-        snapshot_topic = load_topic_config()["outputs"]["wheel_snapshot"]["topic"]
-        deadline = time.monotonic() + args.wait_s
-        while node.count_publishers(snapshot_topic) == 0:
-            if time.monotonic() > deadline:
-                raise ReplayError(f"no node publishes {snapshot_topic} after {args.wait_s:g} s")
-            time.sleep(0.05)
-        sent = replay_bag(node, args.bag, topics, rate_factor=args.rate_factor, wait_s=args.wait_s)
+        recorder = OutputRecorder(sidecar.node, params)
+        sidecar.start()
+        snapshot_topic = load_topic_config().wheel_snapshot.topic
+        if not sidecar.wait_for_publisher(snapshot_topic, args.wait_s):
+            raise ReplayError(f"no node publishes {snapshot_topic} after {args.wait_s:g} s")
+        sent = replay_bag(sidecar.node, args.bag, topics, rate_factor=args.rate_factor,
+                          wait_s=args.wait_s)
         time.sleep(args.settle_s)
-        executor.shutdown(timeout_sec=2.0)
+        sidecar.stop_spinning()
         recorder.write_bag(args.record)
     except ReplayError as err:
         print(f"replay: error: {err}", file=sys.stderr)
         return 2
     finally:
-        executor.shutdown(timeout_sec=2.0)
-        if spinner.is_alive():
-            spinner.join(timeout=5.0)
-        node.destroy_node()
-        rclpy.try_shutdown(context=context)
+        sidecar.close()
     print(f"replayed {sent} messages of {args.bag}; recorded "
           f"{recorder.count(snapshot_topic)} snapshots into {args.record}")
     return 0

@@ -1,0 +1,150 @@
+"""
+The schema's parameters as ROS parameters: descriptors, declaration and values.
+
+Every parameter of :data:`terrain_soil.core.params.SCHEMA` is declared with a
+``ParameterDescriptor`` (description with the unit, range, read-only for
+structural ones) so that ``ros2 param describe`` shows it; values are
+validated by :func:`terrain_soil.core.params.validate`, at start-up and on
+every set. Only rclpy's public API is used.
+"""
+
+from __future__ import annotations
+
+import sys
+from typing import Any
+
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from terrain_soil.core.params import (
+    NODE_NAME, SCHEMA, ParamError, ParamSpec, is_ros_builtin, validate,
+)
+
+__all__ = ['SCHEMA_BY_NAME', 'declare_schema_parameters', 'parameter_descriptor', 'python_value',
+           'schema_changes']
+
+SCHEMA_BY_NAME = {spec.name: spec for spec in SCHEMA}
+
+_STRUCTURAL_TEXT = 'structural: read-only, restart to change'
+_ROS_TYPES = {
+    'double': Parameter.Type.DOUBLE,
+    'integer': Parameter.Type.INTEGER,
+    'bool': Parameter.Type.BOOL,
+    'string': Parameter.Type.STRING,
+    'double_array': Parameter.Type.DOUBLE_ARRAY,
+    'string_array': Parameter.Type.STRING_ARRAY,
+}
+
+
+def parameter_descriptor(spec: ParamSpec) -> ParameterDescriptor:
+    """
+    The ROS parameter descriptor of one schema parameter.
+
+    Parameters
+    ----------
+    spec : ParamSpec
+        Schema entry.
+
+    Returns
+    -------
+    rcl_interfaces.msg.ParameterDescriptor
+        Type, description (with the unit), ``FloatingPointRange`` or
+        ``IntegerRange`` from the schema bounds (for arrays they bound every
+        element, which ``additional_constraints`` says since rclpy checks only
+        scalars), and ``read_only`` for structural parameters.
+
+    """
+    descriptor = ParameterDescriptor(
+        name=spec.name, type=_ROS_TYPES[spec.type].value, description=spec.description,
+        read_only=spec.structural,
+    )
+    constraints = []
+    if spec.min_value is not None or spec.max_value is not None:
+        low = -sys.float_info.max if spec.min_value is None else spec.min_value
+        high = sys.float_info.max if spec.max_value is None else spec.max_value
+        if spec.type == 'integer':
+            descriptor.integer_range = [
+                IntegerRange(from_value=int(low), to_value=int(high), step=1)]
+        else:
+            descriptor.floating_point_range = [
+                FloatingPointRange(from_value=float(low), to_value=float(high), step=0.0)
+            ]
+        if spec.type.endswith('_array'):
+            constraints.append(f'every element in [{low:g}, {high:g}]')
+    if spec.structural:
+        constraints.append(_STRUCTURAL_TEXT)
+    descriptor.additional_constraints = '; '.join(constraints)
+    return descriptor
+
+
+def python_value(spec: ParamSpec, value: Any) -> Any:
+    """A parameter value in the Python type the schema validates (lists for arrays)."""
+    return list(value) if spec.type.endswith('_array') else value
+
+
+def schema_changes(parameters: list[Parameter]) -> dict[str, Any]:
+    """The schema parameters among ``parameters``, as Python values (other names left out)."""
+    return {p.name: python_value(SCHEMA_BY_NAME[p.name], p.value)
+            for p in parameters if p.name in SCHEMA_BY_NAME}
+
+
+def _declare_error(spec: ParamSpec, value: Any, err: Exception) -> ParamError:
+    """A one-line, actionable ParamError for a value rclpy refused at declaration."""
+    if isinstance(err, InvalidParameterTypeException):
+        hint = ''
+        if spec.type in ('double', 'double_array'):
+            hint = '; write numbers with a decimal point (1.0, not 1)'
+        return ParamError(f'{spec.name}: {value!r} has the wrong type, expected {spec.type}{hint}')
+    try:
+        validate({spec.name: python_value(spec, value)})
+    except ParamError as schema_err:
+        return schema_err
+    return ParamError(f'{spec.name}: {err}')
+
+
+def declare_schema_parameters(node: Node) -> dict[str, Any]:
+    """
+    Declare every schema parameter on ``node`` and return their validated values.
+
+    The node must be created with ``automatically_declare_parameters_from_overrides=True``:
+    the values of ``--params-file`` and ``parameter_overrides`` are then declared
+    (without descriptors) when the node is made, which is how their names and
+    values are read here through rclpy's public API. Each schema parameter is then
+    declared again with its descriptor, and a name that the schema does not know
+    is refused.
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+        The terrain_soil node, created as above.
+
+    Returns
+    -------
+    dict
+        ``name -> value`` of every schema parameter, validated.
+
+    Raises
+    ------
+    ParamError
+        For an unknown parameter, or a value of the wrong type, out of range or
+        inconsistent with the others; the message names it and the fix.
+
+    """
+    given = {name: node.get_parameter(name).value
+             for name in node.list_parameters([], 0).names if not is_ros_builtin(name)}
+    unknown = sorted(n for n in given if n not in SCHEMA_BY_NAME)
+    if unknown:
+        raise ParamError(f'unknown parameter {unknown[0]!r} for node {NODE_NAME} (known ones: '
+                         '`python -m terrain_soil.core.params --markdown`)')
+    for spec in SCHEMA:
+        if spec.name in given:
+            # Declared from the overrides without a descriptor: declared again with it below.
+            node.undeclare_parameter(spec.name)
+        try:
+            node.declare_parameter(spec.name, spec.default, parameter_descriptor(spec))
+        except (InvalidParameterTypeException, InvalidParameterValueException) as err:
+            raise _declare_error(spec, given.get(spec.name), err) from err
+    return validate({spec.name: python_value(spec, node.get_parameter(spec.name).value)
+                     for spec in SCHEMA})
