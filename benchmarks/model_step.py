@@ -18,7 +18,6 @@ import sys
 import time
 
 import numpy as np
-
 from terrain_soil import physics
 from terrain_soil.core.model import TerrainModel
 from terrain_soil.core.vehicle import wheel_states_from_vehicle
@@ -44,8 +43,14 @@ def drive(model: TerrainModel, steps: int) -> tuple[np.ndarray, np.ndarray, obje
     for i in range(steps):
         yaw = yaw_rate * model.time_s
         wheels = wheel_states_from_vehicle(
-            p, x_m=4.0e5 + RADIUS_M * np.sin(yaw), y_m=3.0e6 + RADIUS_M * (1.0 - np.cos(yaw)),
-            yaw_rad=yaw, vx_m_s=SPEED_M_S, vy_m_s=0.0, yaw_rate_rad_s=yaw_rate, spin_rad_s=spin,
+            p,
+            x_m=4.0e5 + RADIUS_M * np.sin(yaw),
+            y_m=3.0e6 + RADIUS_M * (1.0 - np.cos(yaw)),
+            yaw_rad=yaw,
+            vx_m_s=SPEED_M_S,
+            vy_m_s=0.0,
+            yaw_rate_rad_s=yaw_rate,
+            spin_rad_s=spin,
         )
         start = time.perf_counter()
         cpu_start = time.thread_time()
@@ -76,9 +81,11 @@ def direct_summation(pairs, width_m: float, spacing_m: float) -> tuple[np.ndarra
             gx, gy = (a.ravel() for a in np.meshgrid(px, py))
             load = pressure[w] * length[w] * width_m / (nx * ny)
             for lo in range(0, len(members), 64):
-                idx = members[lo:lo + 64]
-                r = np.hypot(xi[w, idx].astype(float)[:, None] - gx[None, :],
-                             eta[w, idx].astype(float)[:, None] - gy[None, :])
+                idx = members[lo : lo + 64]
+                r = np.hypot(
+                    xi[w, idx].astype(float)[:, None] - gx[None, :],
+                    eta[w, idx].astype(float)[:, None] - gy[None, :],
+                )
                 out[w, idx] = physics.boussinesq_sigma_z(load, r, float(z_layer)).sum(axis=1)
     return out * valid, time.perf_counter() - start
 
@@ -89,50 +96,78 @@ def closed_form(pairs, width_m: float, repeats: int = 20) -> tuple[np.ndarray, f
     f32 = np.float32
     start = time.perf_counter()
     for _ in range(repeats):
-        sigma = physics.patch_sigma_z(pressure.astype(f32)[:, None], f32(0.0), f32(0.0),
-                                      length.astype(f32)[:, None], f32(width_m), xi, eta, depth)
+        sigma = physics.patch_sigma_z(
+            pressure.astype(f32)[:, None],
+            f32(0.0),
+            f32(0.0),
+            length.astype(f32)[:, None],
+            f32(width_m),
+            xi,
+            eta,
+            depth,
+        )
     return sigma * valid, (time.perf_counter() - start) / repeats
 
 
 def main(argv: list[str] | None = None) -> int:
     """Run the benchmark and print the table."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[1])
-    parser.add_argument("--steps", type=int, default=2000, help="measured steps per grid")
-    parser.add_argument("--warmup-steps", type=int, default=1000, help="steps before measuring")
-    parser.add_argument("--dt-s", type=float, default=0.001,
-                        help="model step [s]; 0.001 is a 1 kHz loop, 0.01 the node's 100 Hz")
-    parser.add_argument("--grids-m", type=float, nargs="+", default=[0.10, 0.05, 0.025],
-                        help="grid resolutions to run [m]")
-    parser.add_argument("--spacing-m", type=float, default=0.005,
-                        help="lattice spacing of the direct summation [m]")
+    parser.add_argument('--steps', type=int, default=2000, help='measured steps per grid')
+    parser.add_argument('--warmup-steps', type=int, default=1000, help='steps before measuring')
+    parser.add_argument(
+        '--dt-s',
+        type=float,
+        default=0.001,
+        help="model step [s]; 0.001 is a 1 kHz loop, 0.01 the node's 100 Hz",
+    )
+    parser.add_argument(
+        '--grids-m',
+        type=float,
+        nargs='+',
+        default=[0.10, 0.05, 0.025],
+        help='grid resolutions to run [m]',
+    )
+    parser.add_argument(
+        '--spacing-m',
+        type=float,
+        default=0.005,
+        help='lattice spacing of the direct summation [m]',
+    )
     args = parser.parse_args(argv)
     global DT_S
     DT_S = args.dt_s
-    print(f"TerrainModel.step, Stryker 8 wheels, {SPEED_M_S} m/s on R = {RADIUS_M} m, dt = "
-          f"{DT_S * 1e3:g} ms, one core (pid {os.getpid()}), numpy {np.__version__}")
-    header = ("| grid | median step | p99 step | median CPU | elements | stress kernel "
-              "| direct summation | speed ratio | max rel. diff (sigma >= 1 % p) | max diff / p |")
+    print(
+        f'TerrainModel.step, Stryker 8 wheels, {SPEED_M_S} m/s on R = {RADIUS_M} m, dt = '
+        f'{DT_S * 1e3:g} ms, one core (pid {os.getpid()}), numpy {np.__version__}'
+    )
+    header = (
+        '| grid | median step | p99 step | median CPU | elements | stress kernel '
+        '| direct summation | speed ratio | max rel. diff (sigma >= 1 % p) | max diff / p |'
+    )
     print(header)
-    print("|" + "---|" * 10)
+    print('|' + '---|' * 10)
     for res in args.grids_m:
-        model = TerrainModel({"grid.resolution_m": res})
+        model = TerrainModel({'grid.resolution_m': res})
         drive(model, args.warmup_steps)
         times, cpu, result = drive(model, args.steps)
-        pairs = result.extras["stress_pairs"]
-        width = model.params["vehicle.tire_width_m"]
+        pairs = result.extras['stress_pairs']
+        width = model.params['vehicle.tire_width_m']
         fast, t_fast = closed_form(pairs, width)
         slow, t_slow = direct_summation(pairs, width, args.spacing_m)
         pressure = pairs[3][:, None]
         significant = fast >= 0.01 * pressure
         rel = np.abs(slow - fast)[significant] / fast[significant]
-        print(f"| {res * 100:g} cm | {np.median(times) * 1e3:.3f} ms | "
-              f"{np.percentile(times, 99) * 1e3:.3f} ms | {np.median(cpu) * 1e3:.3f} ms | "
-              f"{result.extras['n_elements']} | "
-              f"{t_fast * 1e3:.3f} ms | {t_slow * 1e3:.0f} ms | {t_slow / t_fast:.0f}x kernel, "
-              f"{t_slow / np.median(times):.0f}x step | {rel.max() * 100:.2f} % | "
-              f"{(np.abs(slow - fast) / pressure).max() * 100:.2f} % |", flush=True)
+        print(
+            f'| {res * 100:g} cm | {np.median(times) * 1e3:.3f} ms | '
+            f'{np.percentile(times, 99) * 1e3:.3f} ms | {np.median(cpu) * 1e3:.3f} ms | '
+            f'{result.extras["n_elements"]} | '
+            f'{t_fast * 1e3:.3f} ms | {t_slow * 1e3:.0f} ms | {t_slow / t_fast:.0f}x kernel, '
+            f'{t_slow / np.median(times):.0f}x step | {rel.max() * 100:.2f} % | '
+            f'{(np.abs(slow - fast) / pressure).max() * 100:.2f} % |',
+            flush=True,
+        )
     return 0
 
 
-if __name__ == "__main__":
+if __name__ == '__main__':
     sys.exit(main())

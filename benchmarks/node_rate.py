@@ -26,40 +26,39 @@ All DDS traffic stays on loopback, in a domain of this process (terrain_soil.ros
 from __future__ import annotations
 
 import argparse
+from collections.abc import Sequence
+from dataclasses import dataclass, field
 import os
+from pathlib import Path
 import signal
 import subprocess
 import sys
 import time
-from collections.abc import Sequence
-from dataclasses import dataclass, field
-from pathlib import Path
 
 from terrain_soil.ros.env import reserve_domain_id, set_loopback_env
 
 # Before rclpy loads: the RMW reads these when the context starts.
 set_loopback_env(reserve_domain_id())
 
-import numpy as np  # noqa: E402
-import rclpy  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
+import numpy as np  # noqa: E402
+import rclpy  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
-from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data  # noqa: E402
+from rclpy.qos import qos_profile_sensor_data, QoSProfile, ReliabilityPolicy  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
-
 from terrain_soil.bridge.topics import load_topic_config
 from terrain_soil.core.params import TerrainParams  # noqa: E402
 from terrain_soil.core.results import WHEEL_FIELDS  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
-NODE_EXECUTABLE = Path(sys.executable).parent / "terrain_soil_node"
-PARAMS_FILE = REPO / "config" / "stryker_cl.yaml"
+NODE_EXECUTABLE = Path(sys.executable).parent / 'terrain_soil_node'
+PARAMS_FILE = REPO / 'config' / 'stryker_cl.yaml'
 CONFIGS = {
-    "no inputs": {"inputs": False, "params": []},
-    "grid 0.1 m": {"inputs": True, "params": ["grid.resolution_m:=0.1"]},
-    "grid 0.05 m": {"inputs": True, "params": []},
+    'no inputs': {'inputs': False, 'params': []},
+    'grid 0.1 m': {'inputs': True, 'params': ['grid.resolution_m:=0.1']},
+    'grid 0.05 m': {'inputs': True, 'params': []},
 }
 SPEED_M_S = 3.0
 RADIUS_M = 30.0
@@ -67,8 +66,8 @@ RADIUS_M = 30.0
 SLIPS = (0.05, 0.15)
 TOGGLE_S = 0.25
 INPUT_RATE_HZ = 100.0
-SLIP_COLUMN = WHEEL_FIELDS.index("slip")
-FORCE_Z_COLUMN = WHEEL_FIELDS.index("force_z_n")
+SLIP_COLUMN = WHEEL_FIELDS.index('slip')
+FORCE_Z_COLUMN = WHEEL_FIELDS.index('force_z_n')
 
 
 @dataclass
@@ -77,24 +76,24 @@ class Run:
 
     config: str
     rate_hz: float
-    node_rate_hz: float = float("nan")
-    received_rate_hz: float = float("nan")
-    period_p50_ms: float = float("nan")
-    period_p99_ms: float = float("nan")
-    period_error_p99_ms: float = float("nan")
-    latency_p50_ms: float = float("nan")
-    latency_p99_ms: float = float("nan")
-    cpu_pct: float = float("nan")
-    step_ms: float = float("nan")
-    work_ms: float = float("nan")
+    node_rate_hz: float = float('nan')
+    received_rate_hz: float = float('nan')
+    period_p50_ms: float = float('nan')
+    period_p99_ms: float = float('nan')
+    period_error_p99_ms: float = float('nan')
+    latency_p50_ms: float = float('nan')
+    latency_p99_ms: float = float('nan')
+    cpu_pct: float = float('nan')
+    step_ms: float = float('nan')
+    work_ms: float = float('nan')
     overruns: int = 0
     notes: list[str] = field(default_factory=list)
 
 
 def _cpu_s(pid: int) -> float:
     """User plus system CPU time of a process [s]."""
-    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
 
 class Bench:
@@ -105,15 +104,17 @@ class Bench:
         self.node = node
         self.params = params
         self.inputs = inputs
-        self.joints = node.create_publisher(JointState, topics.joint_states.topic,
-                                            qos_profile_sensor_data)
-        self.odom = node.create_publisher(Odometry, topics.odometry.topic,
-                                          qos_profile_sensor_data)
+        self.joints = node.create_publisher(
+            JointState, topics.joint_states.topic, qos_profile_sensor_data
+        )
+        self.odom = node.create_publisher(Odometry, topics.odometry.topic, qos_profile_sensor_data)
         reliable = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
-        node.create_subscription(Float64MultiArray, topics.wheel_snapshot.topic,
-                                 self._on_snapshot, reliable)
-        node.create_subscription(DiagnosticArray, topics.diagnostics.topic,
-                                 self._on_diagnostics, reliable)
+        node.create_subscription(
+            Float64MultiArray, topics.wheel_snapshot.topic, self._on_snapshot, reliable
+        )
+        node.create_subscription(
+            DiagnosticArray, topics.diagnostics.topic, self._on_diagnostics, reliable
+        )
         self.recording = False
         self.snapshots: list[tuple[float, float, float, bool]] = []
         self.loop_diagnostics: list[dict[str, str]] = []
@@ -121,8 +122,8 @@ class Bench:
         self._slip_level = 0
         self._start_s = time.perf_counter()
         self._next_toggle_s = self._start_s + TOGGLE_S
-        wheel_y_m = np.asarray(params["vehicle.wheel_y_m"])
-        rolling_radius_m = params.tire_radius_m - params["vehicle.tire_deflection_m"]
+        wheel_y_m = np.asarray(params['vehicle.wheel_y_m'])
+        rolling_radius_m = params.tire_radius_m - params['vehicle.tire_deflection_m']
         self._rolling_spin = (SPEED_M_S - SPEED_M_S / RADIUS_M * wheel_y_m) / rolling_radius_m
         if inputs:
             node.create_timer(1.0 / INPUT_RATE_HZ, self._publish)
@@ -137,12 +138,14 @@ class Bench:
         stamp = self.node.get_clock().now()
         t_s = now - self._start_s
         turned = SPEED_M_S / RADIUS_M * t_s
-        joint = JointState(name=list(self.params["vehicle.spin_joint_names"]),
-                           velocity=list((1.0 + SLIPS[self._slip_level]) * self._rolling_spin))
+        joint = JointState(
+            name=list(self.params['vehicle.spin_joint_names']),
+            velocity=list((1.0 + SLIPS[self._slip_level]) * self._rolling_spin),
+        )
         joint.header.stamp = stamp.to_msg()
         odom = Odometry()
         odom.header.stamp = stamp.to_msg()
-        odom.header.frame_id = "odom"
+        odom.header.frame_id = 'odom'
         odom.pose.pose.position.x = 10.0 + RADIUS_M * np.sin(turned)
         odom.pose.pose.position.y = 5.0 + RADIUS_M * (1.0 - np.cos(turned))
         odom.pose.pose.orientation.z = float(np.sin(turned / 2.0))
@@ -159,13 +162,15 @@ class Bench:
         data = msg.data
         offset = msg.layout.data_offset
         stepped = data[offset + FORCE_Z_COLUMN] > 0.0
-        self.snapshots.append((received, float(data[0]), float(data[offset + SLIP_COLUMN]), stepped))
+        self.snapshots.append(
+            (received, float(data[0]), float(data[offset + SLIP_COLUMN]), stepped)
+        )
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         if not self.recording:
             return
         for status in msg.status:
-            if status.name.endswith(": loop"):
+            if status.name.endswith(': loop'):
                 self.loop_diagnostics.append({kv.key: kv.value for kv in status.values})
 
     def latencies_s(self) -> np.ndarray:
@@ -181,24 +186,30 @@ class Bench:
         return np.asarray(out)
 
 
-def run_one(config: str, rate_hz: float, duration_s: float, extra_params: Sequence[str],
-            warmup_s: float) -> Run:
+def run_one(
+    config: str, rate_hz: float, duration_s: float, extra_params: Sequence[str], warmup_s: float
+) -> Run:
     """Start the node at ``rate_hz`` in ``config``, measure for ``duration_s``, stop it."""
     spec = CONFIGS[config]
-    params_args = [f"update_rate_hz:={rate_hz!r}", f"wrench_rate_hz:={min(100.0, rate_hz)!r}",
-                   "stale_input_timeout_s:=0.5", *spec["params"], *extra_params]
-    args = [str(NODE_EXECUTABLE), "--ros-args", "--params-file", str(PARAMS_FILE)]
+    params_args = [
+        f'update_rate_hz:={rate_hz!r}',
+        f'wrench_rate_hz:={min(100.0, rate_hz)!r}',
+        'stale_input_timeout_s:=0.5',
+        *spec['params'],
+        *extra_params,
+    ]
+    args = [str(NODE_EXECUTABLE), '--ros-args', '--params-file', str(PARAMS_FILE)]
     for p in params_args:
-        args += ["-p", p]
+        args += ['-p', p]
     proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     context = rclpy.context.Context()
     rclpy.init(context=context)
-    node = rclpy.create_node("node_rate_bench", context=context)
+    node = rclpy.create_node('node_rate_bench', context=context)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
     result = Run(config, rate_hz)
     try:
-        bench = Bench(node, TerrainParams.from_mapping(), spec["inputs"])
+        bench = Bench(node, TerrainParams.from_mapping(), spec['inputs'])
         deadline = time.monotonic() + 30.0
         while bench.joints.get_subscription_count() == 0 and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.05)
@@ -220,26 +231,31 @@ def run_one(config: str, rate_hz: float, duration_s: float, extra_params: Sequen
             periods = periods[periods > 0.0]
             result.period_p50_ms = 1e3 * float(np.percentile(periods, 50))
             result.period_p99_ms = 1e3 * float(np.percentile(periods, 99))
-            result.period_error_p99_ms = 1e3 * float(np.percentile(np.abs(periods - 1.0 / rate_hz), 99))
+            result.period_error_p99_ms = 1e3 * float(
+                np.percentile(np.abs(periods - 1.0 / rate_hz), 99)
+            )
         else:
             received = np.diff([r for r, _, _, _ in bench.snapshots])
             if len(received) > 10:
                 result.period_p50_ms = 1e3 * float(np.percentile(received, 50))
                 result.period_p99_ms = 1e3 * float(np.percentile(received, 99))
                 result.period_error_p99_ms = 1e3 * float(
-                    np.percentile(np.abs(received - 1.0 / rate_hz), 99))
-                result.notes.append("period as received here (no model steps)")
+                    np.percentile(np.abs(received - 1.0 / rate_hz), 99)
+                )
+                result.notes.append('period as received here (no model steps)')
         latencies = bench.latencies_s()
         if len(latencies):
             result.latency_p50_ms = 1e3 * float(np.percentile(latencies, 50))
             result.latency_p99_ms = 1e3 * float(np.percentile(latencies, 99))
         diags = bench.loop_diagnostics[1:] or bench.loop_diagnostics
         if diags:
-            result.node_rate_hz = float(np.mean([float(d["achieved_rate_hz"]) for d in diags]))
-            steps = [float(d["step_time_mean_ms"]) for d in diags if float(d["step_time_mean_ms"]) > 0]
+            result.node_rate_hz = float(np.mean([float(d['achieved_rate_hz']) for d in diags]))
+            steps = [
+                float(d['step_time_mean_ms']) for d in diags if float(d['step_time_mean_ms']) > 0
+            ]
             result.step_ms = float(np.mean(steps)) if steps else 0.0
-            result.work_ms = float(np.mean([float(d["tick_work_mean_ms"]) for d in diags]))
-            result.overruns = sum(int(d["overruns"]) for d in diags)
+            result.work_ms = float(np.mean([float(d['tick_work_mean_ms']) for d in diags]))
+            result.overruns = sum(int(d['overruns']) for d in diags)
     finally:
         executor.shutdown()
         node.destroy_node()
@@ -255,47 +271,53 @@ def run_one(config: str, rate_hz: float, duration_s: float, extra_params: Sequen
 
 def table(runs: Sequence[Run]) -> str:
     """The runs as a markdown table."""
-    head = ("| config | target Hz | node Hz | received Hz | p50 period ms | p99 period ms | "
-            "p99 period error ms | latency p50 ms | latency p99 ms | CPU % core | step ms | "
-            "tick work ms | overruns |")
-    lines = [head, "|" + "---|" * (head.count("|") - 1)]
+    head = (
+        '| config | target Hz | node Hz | received Hz | p50 period ms | p99 period ms | '
+        'p99 period error ms | latency p50 ms | latency p99 ms | CPU % core | step ms | '
+        'tick work ms | overruns |'
+    )
+    lines = [head, '|' + '---|' * (head.count('|') - 1)]
 
     def f(v: float, digits: int = 2) -> str:
-        return "-" if v != v else f"{v:.{digits}f}"
+        return '-' if v != v else f'{v:.{digits}f}'
 
     for r in runs:
         lines.append(
-            f"| {r.config} | {r.rate_hz:g} | {f(r.node_rate_hz, 1)} | {f(r.received_rate_hz, 1)} | "
-            f"{f(r.period_p50_ms)} | {f(r.period_p99_ms)} | {f(r.period_error_p99_ms)} | "
-            f"{f(r.latency_p50_ms)} | {f(r.latency_p99_ms)} | {f(r.cpu_pct, 0)} | {f(r.step_ms)} | "
-            f"{f(r.work_ms)} | {r.overruns} |"
+            f'| {r.config} | {r.rate_hz:g} | {f(r.node_rate_hz, 1)} | {f(r.received_rate_hz, 1)} | '
+            f'{f(r.period_p50_ms)} | {f(r.period_p99_ms)} | {f(r.period_error_p99_ms)} | '
+            f'{f(r.latency_p50_ms)} | {f(r.latency_p99_ms)} | {f(r.cpu_pct, 0)} | {f(r.step_ms)} | '
+            f'{f(r.work_ms)} | {r.overruns} |'
         )
-    return "\n".join(lines)
+    return '\n'.join(lines)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run every configuration at every rate and print the table."""
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--rates", type=float, nargs="+", default=[100.0, 500.0, 1000.0])
-    parser.add_argument("--configs", nargs="+", default=list(CONFIGS), choices=list(CONFIGS))
-    parser.add_argument("--duration-s", type=float, default=5.0)
-    parser.add_argument("--warmup-s", type=float, default=2.0)
-    parser.add_argument("--params", nargs="*", default=[],
-                        help="extra node parameters NAME:=VALUE for every run")
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--rates', type=float, nargs='+', default=[100.0, 500.0, 1000.0])
+    parser.add_argument('--configs', nargs='+', default=list(CONFIGS), choices=list(CONFIGS))
+    parser.add_argument('--duration-s', type=float, default=5.0)
+    parser.add_argument('--warmup-s', type=float, default=2.0)
+    parser.add_argument(
+        '--params', nargs='*', default=[], help='extra node parameters NAME:=VALUE for every run'
+    )
     args = parser.parse_args(argv)
     runs = []
     for config in args.configs:
         for rate in args.rates:
             run = run_one(config, rate, args.duration_s, args.params, args.warmup_s)
-            print(f"{config} @ {rate:g} Hz: node {run.node_rate_hz:.1f} Hz, CPU {run.cpu_pct:.0f} %",
-                  file=sys.stderr, flush=True)
+            print(
+                f'{config} @ {rate:g} Hz: node {run.node_rate_hz:.1f} Hz, CPU {run.cpu_pct:.0f} %',
+                file=sys.stderr,
+                flush=True,
+            )
             runs.append(run)
     print(table(runs))
     notes = {n for r in runs for n in r.notes}
     for note in sorted(notes):
-        print(f"\nnote: {note}")
+        print(f'\nnote: {note}')
     return 0
 
 
-if __name__ == "__main__":
+if __name__ == '__main__':
     sys.exit(main())

@@ -19,23 +19,34 @@ from launch_ros.substitutions import FindPackageShare
 def generate_launch_description() -> LaunchDescription:
     """The terrain_soil node, its parameters file and use_sim_time as launch arguments."""
     default_params = PathJoinSubstitution(
-        [FindPackageShare("terrain_soil"), "config", "stryker_cl.yaml"])
-    return LaunchDescription([
-        DeclareLaunchArgument(
-            "params_file", default_value=default_params,
-            description="ROS 2 parameters file of the terrain_soil node"),
-        DeclareLaunchArgument(
-            "use_sim_time", default_value="false",
-            description="Follow /clock (simulator or bag) instead of the system clock"),
-        Node(
-            package="terrain_soil",
-            executable="terrain_soil_node",
-            name="terrain_soil",
-            output="screen",
-            emulate_tty=True,
-            parameters=[
-                LaunchConfiguration("params_file"),
-                {"use_sim_time": ParameterValue(LaunchConfiguration("use_sim_time"), value_type=bool)},
-            ],
-        ),
-    ])
+        [FindPackageShare('terrain_soil'), 'config', 'stryker_cl.yaml']
+    )
+    return LaunchDescription(
+        [
+            DeclareLaunchArgument(
+                'params_file',
+                default_value=default_params,
+                description='ROS 2 parameters file of the terrain_soil node',
+            ),
+            DeclareLaunchArgument(
+                'use_sim_time',
+                default_value='false',
+                description='Follow /clock (simulator or bag) instead of the system clock',
+            ),
+            Node(
+                package='terrain_soil',
+                executable='terrain_soil_node',
+                name='terrain_soil',
+                output='screen',
+                emulate_tty=True,
+                parameters=[
+                    LaunchConfiguration('params_file'),
+                    {
+                        'use_sim_time': ParameterValue(
+                            LaunchConfiguration('use_sim_time'), value_type=bool
+                        )
+                    },
+                ],
+            ),
+        ]
+    )

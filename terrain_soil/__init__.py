@@ -1,2 +1,3 @@
 """terrain_soil: physics-based deformable-soil resistance for vehicle simulators."""
-__version__ = "0.1.0"
+
+__version__ = '0.1.0'

@@ -10,14 +10,13 @@ module level, so tests that do not use ROS pay nothing.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 import os
 from pathlib import Path
-from collections.abc import Iterator
 from typing import Any
 
 import pytest
-
-from terrain_soil.core.params import TerrainParams, default_values, params_yaml
+from terrain_soil.core.params import default_values, params_yaml, TerrainParams
 from terrain_soil.ros.env import reserve_domain_id, set_loopback_env
 
 #: ROS domain of this test process (distinct per process, see ros_env.reserve_domain_id).
@@ -28,11 +27,13 @@ set_loopback_env(ROS_DOMAIN_ID)
 def pytest_configure(config: pytest.Config) -> None:
     """Register the markers of the ROS tests."""
     config.addinivalue_line(
-        "markers", "colcon: builds the package with colcon and runs the installed node "
-        "(deselect with -m 'not colcon')")
+        'markers',
+        'colcon: builds the package with colcon and runs the installed node '
+        "(deselect with -m 'not colcon')",
+    )
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope='session')
 def ros_domain_id() -> int:
     """The ROS domain id of this test process [-]."""
     return ROS_DOMAIN_ID
@@ -62,17 +63,17 @@ def ros_context() -> Iterator[Any]:
         rclpy.try_shutdown(context=context)
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope='module')
 def coarse_params_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A parameters file of the Stryker on a 0.1 m grid (coarse, for fast tool tests)."""
     values = default_values()
-    values["grid.resolution_m"] = 0.1
-    path = tmp_path_factory.mktemp("params") / "coarse.yaml"
+    values['grid.resolution_m'] = 0.1
+    path = tmp_path_factory.mktemp('params') / 'coarse.yaml'
     path.write_text(params_yaml(values))
     return path
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope='module')
 def coarse_params(coarse_params_file: Path) -> TerrainParams:
     """The parameters of :func:`coarse_params_file`."""
     return TerrainParams.from_yaml(coarse_params_file)

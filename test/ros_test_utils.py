@@ -7,32 +7,31 @@ Import this module only after ``conftest`` set the loopback environment.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
 import signal
 import subprocess
 import sys
 import tempfile
 import time
-from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
-from pathlib import Path
-from typing import IO, Any
+from typing import Any, IO
 
-import numpy as np
-import rclpy
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from nav_msgs.msg import Odometry
+import numpy as np
+import rclpy
 from rclpy.executors import Executor
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.qos import DurabilityPolicy, qos_profile_sensor_data, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
+from scripted_stryker import CircleDrive, drive_messages, odometry_msg
 from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import Float64MultiArray, String
-
-from scripted_stryker import CircleDrive, drive_messages, odometry_msg
-from terrain_soil.bridge.messages import decode_vehicle_totals, decode_wheel_snapshot
 from terrain_soil.bridge.input_messages import pose_stamped_msg
+from terrain_soil.bridge.messages import decode_vehicle_totals, decode_wheel_snapshot
 from terrain_soil.bridge.topics import load_topic_config
 from terrain_soil.core.params import TerrainParams
 from terrain_soil.core.results import VEHICLE_FIELDS, WHEEL_FIELDS
@@ -40,18 +39,19 @@ from terrain_soil.ros.message_types import MESSAGE_TYPES
 
 REPO = Path(__file__).resolve().parents[1]
 #: The console script of the pip (editable) install, next to the test interpreter.
-NODE_EXECUTABLE = Path(sys.executable).parent / "terrain_soil_node"
-PARAMS_FILE = REPO / "config" / "stryker_cl.yaml"
-SCRIPTED_STRYKER = Path(__file__).resolve().parent / "scripted_stryker.py"
+NODE_EXECUTABLE = Path(sys.executable).parent / 'terrain_soil_node'
+PARAMS_FILE = REPO / 'config' / 'stryker_cl.yaml'
+SCRIPTED_STRYKER = Path(__file__).resolve().parent / 'scripted_stryker.py'
 
 
-def spin_until(executor: Executor, predicate: Callable[[], bool], timeout_s: float,
-               what: str = "condition") -> None:
+def spin_until(
+    executor: Executor, predicate: Callable[[], bool], timeout_s: float, what: str = 'condition'
+) -> None:
     """Spin ``executor`` until ``predicate()`` holds; AssertionError after ``timeout_s`` [s]."""
     deadline = time.monotonic() + timeout_s
     while not predicate():
         if time.monotonic() > deadline:
-            raise AssertionError(f"timed out after {timeout_s:g} s waiting for {what}")
+            raise AssertionError(f'timed out after {timeout_s:g} s waiting for {what}')
         executor.spin_once(timeout_sec=0.01)
 
 
@@ -88,7 +88,7 @@ class Outputs:
 
     def clear(self) -> None:
         """Forget what was collected so far."""
-        for name in ("snapshots", "totals", "diagnostics", "maps"):
+        for name in ('snapshots', 'totals', 'diagnostics', 'maps'):
             getattr(self, name).clear()
         for msgs in self.wrenches.values():
             msgs.clear()
@@ -102,8 +102,11 @@ class Outputs:
         for array in reversed(self.diagnostics):
             for status in array.status:
                 if status.name.endswith(name_suffix):
-                    return (status.level[0] if isinstance(status.level, bytes) else int(status.level),
-                            status.message, {kv.key: kv.value for kv in status.values})
+                    return (
+                        status.level[0] if isinstance(status.level, bytes) else int(status.level),
+                        status.message,
+                        {kv.key: kv.value for kv in status.values},
+                    )
         return None
 
 
@@ -113,27 +116,42 @@ class OutputCollector:
     def __init__(self, node: Node, wheel_names: Sequence[str]) -> None:
         config = load_topic_config()
         reliable = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
-        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        latched = QoSProfile(
+            depth=1,
+            reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL,
+        )
         self.out = Outputs()
         self._subs = [
-            node.create_subscription(Float64MultiArray, config.wheel_snapshot.topic,
-                                     self._on_snapshot, reliable),
-            node.create_subscription(Float64MultiArray, config.vehicle_totals.topic,
-                                     lambda m: self.out.totals.append(decode_vehicle_totals(m)[1]),
-                                     reliable),
-            node.create_subscription(DiagnosticArray, config.diagnostics.topic,
-                                     self.out.diagnostics.append, reliable),
-            node.create_subscription(PointCloud2, config.soil_map.topic,
-                                     self.out.maps.append, reliable),
-            node.create_subscription(String, config.layout.topic,
-                                     lambda m: self.out.layout.append(m.data), latched),
+            node.create_subscription(
+                Float64MultiArray, config.wheel_snapshot.topic, self._on_snapshot, reliable
+            ),
+            node.create_subscription(
+                Float64MultiArray,
+                config.vehicle_totals.topic,
+                lambda m: self.out.totals.append(decode_vehicle_totals(m)[1]),
+                reliable,
+            ),
+            node.create_subscription(
+                DiagnosticArray, config.diagnostics.topic, self.out.diagnostics.append, reliable
+            ),
+            node.create_subscription(
+                PointCloud2, config.soil_map.topic, self.out.maps.append, reliable
+            ),
+            node.create_subscription(
+                String, config.layout.topic, lambda m: self.out.layout.append(m.data), latched
+            ),
         ]
         for wheel in wheel_names:
             self.out.wrenches[wheel] = []
-            self._subs.append(node.create_subscription(
-                WrenchStamped, config.wheel_wrench.name(wheel=wheel),
-                self.out.wrenches[wheel].append, reliable))
+            self._subs.append(
+                node.create_subscription(
+                    WrenchStamped,
+                    config.wheel_wrench.name(wheel=wheel),
+                    self.out.wrenches[wheel].append,
+                    reliable,
+                )
+            )
 
     def _on_snapshot(self, msg: Float64MultiArray) -> None:
         time_s, table = decode_wheel_snapshot(msg)
@@ -142,9 +160,11 @@ class OutputCollector:
 
 def call_service(executor: Executor, client: Any, request: Any, timeout_s: float = 10.0) -> Any:
     """Call a service through ``client`` and spin until the response (or fail after the timeout)."""
-    assert client.wait_for_service(timeout_sec=timeout_s), f"service {client.srv_name} not available"
+    assert client.wait_for_service(timeout_sec=timeout_s), (
+        f'service {client.srv_name} not available'
+    )
     future = client.call_async(request)
-    spin_until(executor, future.done, timeout_s, f"response of {client.srv_name}")
+    spin_until(executor, future.done, timeout_s, f'response of {client.srv_name}')
     return future.result()
 
 
@@ -152,7 +172,7 @@ def trigger(executor: Executor, tester: Node, service: str) -> Any:
     """Call one of the node's std_srvs/Trigger services from the ``tester`` node."""
     from std_srvs.srv import Trigger
 
-    client = tester.create_client(Trigger, f"/terrain_soil/{service}")
+    client = tester.create_client(Trigger, f'/terrain_soil/{service}')
     try:
         return call_service(executor, client, Trigger.Request())
     finally:
@@ -207,9 +227,10 @@ class RosProcess:
 
 def start_process(args: Sequence[str], env: Mapping[str, str]) -> RosProcess:
     """Start a ROS process in the repository folder."""
-    out, err = tempfile.TemporaryFile("w+"), tempfile.TemporaryFile("w+")
-    popen = subprocess.Popen([str(a) for a in args], env=dict(env), stdout=out, stderr=err,
-                             text=True, cwd=REPO)
+    out, err = tempfile.TemporaryFile('w+'), tempfile.TemporaryFile('w+')
+    popen = subprocess.Popen(
+        [str(a) for a in args], env=dict(env), stdout=out, stderr=err, text=True, cwd=REPO
+    )
     return RosProcess(popen, out, err)
 
 
@@ -238,22 +259,32 @@ class Vehicle:
         Also publish the drive's pose as PoseStamped here, shifted by ``pose_offset_xy``.
     pose_offset_xy : tuple of float
         Offset of the PoseStamped pose from the odometry pose, e.g. a UTM origin [m].
+
     """
 
-    def __init__(self, node: Node, params: TerrainParams, drive: CircleDrive | None = None,
-                 pose_topic: str = "", pose_offset_xy: tuple[float, float] = (0.0, 0.0)) -> None:
+    def __init__(
+        self,
+        node: Node,
+        params: TerrainParams,
+        drive: CircleDrive | None = None,
+        pose_topic: str = '',
+        pose_offset_xy: tuple[float, float] = (0.0, 0.0),
+    ) -> None:
         topics = load_topic_config()
         self.node = node
         self.params = params
         self.drive = drive or CircleDrive()
-        self.joints = node.create_publisher(JointState, topics.joint_states.topic,
-                                            qos_profile_sensor_data)
-        self.odom = node.create_publisher(Odometry, topics.odometry.topic,
-                                          qos_profile_sensor_data)
-        self.pose = (node.create_publisher(PoseStamped, pose_topic, qos_profile_sensor_data)
-                     if pose_topic else None)
+        self.joints = node.create_publisher(
+            JointState, topics.joint_states.topic, qos_profile_sensor_data
+        )
+        self.odom = node.create_publisher(Odometry, topics.odometry.topic, qos_profile_sensor_data)
+        self.pose = (
+            node.create_publisher(PoseStamped, pose_topic, qos_profile_sensor_data)
+            if pose_topic
+            else None
+        )
         self.pose_offset_xy = pose_offset_xy
-        self.clock = node.create_publisher(Clock, "/clock", 10)
+        self.clock = node.create_publisher(Clock, '/clock', 10)
         self.start_s: float | None = None
         self.last_stamp_s = 0.0
 
@@ -273,19 +304,26 @@ class Vehicle:
         t_s = stamp_s - self.start_s
         joint_msg, odom_msg = drive_messages(self.params, self.drive, t_s, stamp_s)
         if twist_only:
-            odom_msg = odometry_msg(None, (self.drive.speed_m_s, 0.0, self.drive.yaw_rate_rad_s),
-                                    stamp_s)
+            odom_msg = odometry_msg(
+                None, (self.drive.speed_m_s, 0.0, self.drive.yaw_rate_rad_s), stamp_s
+            )
         self.joints.publish(joint_msg)
         self.odom.publish(odom_msg)
         if self.pose is not None:
             x_m, y_m, yaw_rad = self.drive.pose(t_s)
-            self.pose.publish(pose_stamped_msg(
-                MESSAGE_TYPES, stamp_s,
-                (x_m + self.pose_offset_xy[0], y_m + self.pose_offset_xy[1], yaw_rad), "odom"))
+            self.pose.publish(
+                pose_stamped_msg(
+                    MESSAGE_TYPES,
+                    stamp_s,
+                    (x_m + self.pose_offset_xy[0], y_m + self.pose_offset_xy[1], yaw_rad),
+                    'odom',
+                )
+            )
         self.last_stamp_s = stamp_s
 
-    def drive_for(self, executor: Executor, duration_s: float, period_s: float = 0.01,
-                  **kwargs: Any) -> None:
+    def drive_for(
+        self, executor: Executor, duration_s: float, period_s: float = 0.01, **kwargs: Any
+    ) -> None:
         """Publish every ``period_s`` for ``duration_s`` of wall time while spinning [s]."""
         spin_until(executor, self.matched, 10.0, "the node's input subscriptions")
         deadline = time.monotonic() + duration_s

@@ -16,19 +16,18 @@ Set the loopback environment first (``terrain_soil.ros.env``); tests pass theirs
 from __future__ import annotations
 
 import argparse
+from collections.abc import Sequence
+from dataclasses import dataclass
 import math
 import sys
 import time
-from collections.abc import Sequence
-from dataclasses import dataclass
 
-import numpy as np
-import rclpy
 from nav_msgs.msg import Odometry
+import numpy as np
 from numpy.typing import NDArray
+import rclpy
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
-
 from terrain_soil.bridge import input_messages
 from terrain_soil.bridge.topics import load_topic_config
 from terrain_soil.core.model import TerrainModel
@@ -53,6 +52,7 @@ class CircleDrive:
         Drive slip of every wheel: spin = (1 + slip) x wheel speed / rolling radius [-].
     start_x_m, start_y_m, start_yaw_rad : float
         Pose at t = 0; away from the origin so that the pose is never all zero [m], [rad].
+
     """
 
     speed_m_s: float = 3.0
@@ -73,26 +73,40 @@ class CircleDrive:
         forward = self.radius_m * math.sin(turned)
         left = self.radius_m * (1.0 - math.cos(turned))
         c, s = math.cos(self.start_yaw_rad), math.sin(self.start_yaw_rad)
-        return (self.start_x_m + c * forward - s * left, self.start_y_m + s * forward + c * left,
-                self.start_yaw_rad + turned)
+        return (
+            self.start_x_m + c * forward - s * left,
+            self.start_y_m + s * forward + c * left,
+            self.start_yaw_rad + turned,
+        )
 
     def spin_rad_s(self, params: TerrainParams) -> NDArray:
         """Spin rate of each wheel: its rolling speed on the circle plus the drive slip [rad/s]."""
-        wheel_y_m = np.asarray(params["vehicle.wheel_y_m"], dtype=float)
-        rolling_radius_m = params.tire_radius_m - params["vehicle.tire_deflection_m"]
-        return (1.0 + self.slip) * (self.speed_m_s - self.yaw_rate_rad_s * wheel_y_m) / rolling_radius_m
+        wheel_y_m = np.asarray(params['vehicle.wheel_y_m'], dtype=float)
+        rolling_radius_m = params.tire_radius_m - params['vehicle.tire_deflection_m']
+        return (
+            (1.0 + self.slip)
+            * (self.speed_m_s - self.yaw_rate_rad_s * wheel_y_m)
+            / rolling_radius_m
+        )
 
     def wheel_states(self, params: TerrainParams, t_s: float) -> WheelStates:
         """The model's wheel states at ``t_s``."""
         x_m, y_m, yaw_rad = self.pose(t_s)
         return wheel_states_from_vehicle(
-            params, x_m=x_m, y_m=y_m, yaw_rad=yaw_rad, vx_m_s=self.speed_m_s, vy_m_s=0.0,
-            yaw_rate_rad_s=self.yaw_rate_rad_s, spin_rad_s=self.spin_rad_s(params),
+            params,
+            x_m=x_m,
+            y_m=y_m,
+            yaw_rad=yaw_rad,
+            vx_m_s=self.speed_m_s,
+            vy_m_s=0.0,
+            yaw_rate_rad_s=self.yaw_rate_rad_s,
+            spin_rad_s=self.spin_rad_s(params),
         )
 
 
-def reference_run(params: TerrainParams, drive: CircleDrive, duration_s: float,
-                  dt_s: float = 0.01) -> list[StepResult]:
+def reference_run(
+    params: TerrainParams, drive: CircleDrive, duration_s: float, dt_s: float = 0.01
+) -> list[StepResult]:
     """The terrain model stepped directly on the drive's inputs, every ``dt_s`` for ``duration_s``."""
     model = TerrainModel(params)
     steps = int(round(duration_s / dt_s))
@@ -100,55 +114,76 @@ def reference_run(params: TerrainParams, drive: CircleDrive, duration_s: float,
 
 
 # --- messages (the package's input builders with rclpy's classes) ----------------------------
-def joint_state_msg(params: TerrainParams, spin_rad_s: Sequence[float], stamp_s: float,
-                    *, extra_joints: Sequence[str] = ()) -> JointState:
+def joint_state_msg(
+    params: TerrainParams,
+    spin_rad_s: Sequence[float],
+    stamp_s: float,
+    *,
+    extra_joints: Sequence[str] = (),
+) -> JointState:
     """A JointState with the spin joints of ``params`` (plus zero-valued ``extra_joints``)."""
-    names = list(params["vehicle.spin_joint_names"]) + list(extra_joints)
+    names = list(params['vehicle.spin_joint_names']) + list(extra_joints)
     velocity = np.concatenate((np.asarray(spin_rad_s, dtype=float), np.zeros(len(extra_joints))))
-    return input_messages.joint_state_msg(MESSAGE_TYPES, stamp_s, names, np.zeros(len(names)),
-                                          velocity)
+    return input_messages.joint_state_msg(
+        MESSAGE_TYPES, stamp_s, names, np.zeros(len(names)), velocity
+    )
 
 
-def odometry_msg(pose: tuple[float, float, float] | None, twist: tuple[float, float, float],
-                 stamp_s: float, *, frame_id: str = "odom") -> Odometry:
+def odometry_msg(
+    pose: tuple[float, float, float] | None,
+    twist: tuple[float, float, float],
+    stamp_s: float,
+    *,
+    frame_id: str = 'odom',
+) -> Odometry:
     """An Odometry with a planar pose (None: all-zero pose, twist-only) and body twist."""
     return input_messages.odometry_msg(MESSAGE_TYPES, stamp_s, pose, twist, frame_id=frame_id)
 
 
-def drive_messages(params: TerrainParams, drive: CircleDrive, t_s: float,
-                   stamp_s: float) -> tuple[JointState, Odometry]:
+def drive_messages(
+    params: TerrainParams, drive: CircleDrive, t_s: float, stamp_s: float
+) -> tuple[JointState, Odometry]:
     """(JointState, Odometry) of the drive at drive time ``t_s``, stamped ``stamp_s``."""
-    return (joint_state_msg(params, drive.spin_rad_s(params), stamp_s),
-            odometry_msg(drive.pose(t_s), (drive.speed_m_s, 0.0, drive.yaw_rate_rad_s), stamp_s))
+    return (
+        joint_state_msg(params, drive.spin_rad_s(params), stamp_s),
+        odometry_msg(drive.pose(t_s), (drive.speed_m_s, 0.0, drive.yaw_rate_rad_s), stamp_s),
+    )
 
 
 # --- the program -------------------------------------------------------------------------
 def main(argv: Sequence[str] | None = None) -> int:
     """Publish the circle drive at ``--rate-hz`` for ``--duration-s`` and exit 0 (1: no match)."""
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--rate-hz", type=float, default=100.0)
-    parser.add_argument("--duration-s", type=float, default=4.0)
-    parser.add_argument("--speed-m-s", type=float, default=3.0)
-    parser.add_argument("--radius-m", type=float, default=30.0)
-    parser.add_argument("--slip", type=float, default=0.05)
-    parser.add_argument("--wait-s", type=float, default=20.0,
-                        help="give up when the node's subscriptions do not match within this")
-    parser.add_argument("--params-file", default=None, help="vehicle parameters (schema defaults)")
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--rate-hz', type=float, default=100.0)
+    parser.add_argument('--duration-s', type=float, default=4.0)
+    parser.add_argument('--speed-m-s', type=float, default=3.0)
+    parser.add_argument('--radius-m', type=float, default=30.0)
+    parser.add_argument('--slip', type=float, default=0.05)
+    parser.add_argument(
+        '--wait-s',
+        type=float,
+        default=20.0,
+        help="give up when the node's subscriptions do not match within this",
+    )
+    parser.add_argument('--params-file', default=None, help='vehicle parameters (schema defaults)')
     args = parser.parse_args(argv)
 
-    params = (TerrainParams.from_yaml(args.params_file) if args.params_file
-              else TerrainParams.from_mapping())
+    params = (
+        TerrainParams.from_yaml(args.params_file)
+        if args.params_file
+        else TerrainParams.from_mapping()
+    )
     drive = CircleDrive(speed_m_s=args.speed_m_s, radius_m=args.radius_m, slip=args.slip)
     topics = load_topic_config()
-    rclpy.init(args=["scripted_stryker"])
-    node = rclpy.create_node("scripted_stryker")
+    rclpy.init(args=['scripted_stryker'])
+    node = rclpy.create_node('scripted_stryker')
     joints = node.create_publisher(JointState, topics.joint_states.topic, qos_profile_sensor_data)
     odom = node.create_publisher(Odometry, topics.odometry.topic, qos_profile_sensor_data)
     try:
         deadline = time.monotonic() + args.wait_s
         while joints.get_subscription_count() == 0 or odom.get_subscription_count() == 0:
             if time.monotonic() > deadline:
-                print("scripted_stryker: no subscriber matched", file=sys.stderr)
+                print('scripted_stryker: no subscriber matched', file=sys.stderr)
                 return 1
             rclpy.spin_once(node, timeout_sec=0.05)
         clock = node.get_clock()
@@ -164,10 +199,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             count += 1
 
         node.create_timer(1.0 / args.rate_hz, publish)
-        print(f"scripted_stryker: start {start_s:.6f}", flush=True)
+        print(f'scripted_stryker: start {start_s:.6f}', flush=True)
         while clock.now().nanoseconds * 1e-9 - start_s < args.duration_s:
             rclpy.spin_once(node, timeout_sec=0.05)
-        print(f"scripted_stryker: done {count} messages", flush=True)
+        print(f'scripted_stryker: done {count} messages', flush=True)
     except KeyboardInterrupt:
         pass
     finally:
@@ -176,5 +211,5 @@ def main(argv: Sequence[str] | None = None) -> int:
     return 0
 
 
-if __name__ == "__main__":
+if __name__ == '__main__':
     sys.exit(main())

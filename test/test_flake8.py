@@ -18,6 +18,4 @@ def test_flake8(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.chdir(ROOT)  # ament_flake8 walks the working directory for AMENT_IGNORE
     assert all(os.path.exists(path) for path in LINTED), LINTED
     rc, errors = main_with_errors(argv=LINTED)
-    assert rc == 0, \
-        'Found %d code style errors / warnings:\n' % len(errors) + \
-        '\n'.join(errors)
+    assert rc == 0, 'Found %d code style errors / warnings:\n' % len(errors) + '\n'.join(errors)

@@ -10,17 +10,33 @@ matplotlib, and physics/ imports NumPy and nothing else of the package.
 from __future__ import annotations
 
 import ast
+from pathlib import Path
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / 'terrain_soil'
-FLOORS = {'physics': 1, 'core': 2, 'bridge': 3, 'report': 4, 'bag': 5, 'ros': 5, 'demo': 6,
-          'paper': 6}
-ROS_MODULES = ('rclpy', 'builtin_interfaces', 'rcl_interfaces', 'rosgraph_msgs', 'std_srvs',
-               'ament_index_python', 'launch', 'launch_ros')
+FLOORS = {
+    'physics': 1,
+    'core': 2,
+    'bridge': 3,
+    'report': 4,
+    'bag': 5,
+    'ros': 5,
+    'demo': 6,
+    'paper': 6,
+}
+ROS_MODULES = (
+    'rclpy',
+    'builtin_interfaces',
+    'rcl_interfaces',
+    'rosgraph_msgs',
+    'std_srvs',
+    'ament_index_python',
+    'launch',
+    'launch_ros',
+)
 MAX_LINES = 700
 
 
@@ -52,11 +68,15 @@ def _is_ros(module: str) -> bool:
 
 
 def test_the_package_holds_subpackages_only() -> None:
-    loose = sorted(p.name for p in PACKAGE.iterdir()
-                   if p.is_file() and p.name not in ('__init__.py', 'py.typed'))
+    loose = sorted(
+        p.name
+        for p in PACKAGE.iterdir()
+        if p.is_file() and p.name not in ('__init__.py', 'py.typed')
+    )
     assert loose == []
-    assert sorted(p.name for p in PACKAGE.iterdir() if p.is_dir() and p.name != '__pycache__') \
-        == sorted(FLOORS)
+    assert sorted(
+        p.name for p in PACKAGE.iterdir() if p.is_dir() and p.name != '__pycache__'
+    ) == sorted(FLOORS)
 
 
 @pytest.mark.parametrize('path', _modules(), ids=lambda p: str(p.relative_to(PACKAGE)))
@@ -87,8 +107,9 @@ def test_heavy_and_ros_imports_stay_in_their_layer(path: Path) -> None:
         if top == 'matplotlib':
             assert own == 'report', f'{rel} imports {module}'
         if own == 'physics':
-            assert top in ('numpy', 'terrain_soil', '__future__') or top in sys.stdlib_module_names, \
-                f'{rel} imports {module}'
+            assert (
+                top in ('numpy', 'terrain_soil', '__future__') or top in sys.stdlib_module_names
+            ), f'{rel} imports {module}'
 
 
 @pytest.mark.parametrize('path', _modules(), ids=lambda p: str(p.relative_to(PACKAGE)))
@@ -97,8 +118,10 @@ def test_no_module_is_over_700_lines(path: Path) -> None:
 
 
 def test_the_loopback_env_helper_imports_neither_the_model_nor_numba() -> None:
-    code = ('import sys, terrain_soil.ros.env; '
-            'print(",".join(m for m in sys.modules if m == "numba" or m.startswith('
-            '("terrain_soil.core", "terrain_soil.bridge.loop", "rclpy"))))')
+    code = (
+        'import sys, terrain_soil.ros.env; '
+        'print(",".join(m for m in sys.modules if m == "numba" or m.startswith('
+        '("terrain_soil.core", "terrain_soil.bridge.loop", "rclpy"))))'
+    )
     out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == ''

@@ -13,9 +13,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from ros_test_utils import OutputCollector, Vehicle, fresh_context, spin_for, spin_until
+from ros_test_utils import fresh_context, OutputCollector, spin_for, spin_until, Vehicle
 from scripted_stryker import CircleDrive, drive_messages
-
 from terrain_soil.bridge.input_messages import joint_state_msg, odometry_msg
 from terrain_soil.bridge.loop import LoopCore, TickStatus, wrench_wheels
 from terrain_soil.bridge.messages import decode_vehicle_totals, decode_wheel_snapshot
@@ -69,7 +68,6 @@ def test_parameter_change_applies_on_the_next_tick() -> None:
 def _write_input_bag(path: Path, inputs: list[tuple[int, str, str, object]]) -> None:
     """Write the inputs the node got, built again from the typestore's classes."""
     from rosbags.rosbag2 import StoragePlugin, Writer
-
     from terrain_soil.bag.typestore import jazzy_typestore
 
     store = jazzy_typestore()
@@ -107,9 +105,16 @@ def test_node_and_evaluator_send_the_same_messages_tick_for_tick(tmp_path: Path)
         executor.add_node(tester)
         collector = OutputCollector(tester, params.wheel_names)
         vehicle = Vehicle(tester, params, drive)
-        spin_until(executor, lambda: vehicle.matched() and node.count_subscribers(
-            topics.wheel_snapshot.topic) > 0 and node.count_subscribers(topics.soil_map.topic) > 0,
-            10.0, 'the node and the test node matched')
+        spin_until(
+            executor,
+            lambda: (
+                vehicle.matched()
+                and node.count_subscribers(topics.wheel_snapshot.topic) > 0
+                and node.count_subscribers(topics.soil_map.topic) > 0
+            ),
+            10.0,
+            'the node and the test node matched',
+        )
         for k in range(n_ticks):
             t_ns = START_NS + k * PERIOD_NS
             t_s = t_ns * 1e-9
@@ -118,22 +123,56 @@ def test_node_and_evaluator_send_the_same_messages_tick_for_tick(tmp_path: Path)
             vehicle.odom.publish(odom)
             # The same values from the same builders, as the bag's classes.
             pose = drive.pose(t_s - START_NS * 1e-9)
-            inputs += [(t_ns, topics.joint_states.topic, topics.joint_states.type,
-                        joint_state_msg(bag_types, t_s, params['vehicle.spin_joint_names'],
-                                        joints.position, joints.velocity)),
-                       (t_ns, topics.odometry.topic, topics.odometry.type,
-                        odometry_msg(bag_types, t_s, pose,
-                                     (drive.speed_m_s, 0.0, drive.yaw_rate_rad_s),
-                                     frame_id=topics.world_frame))]
+            inputs += [
+                (
+                    t_ns,
+                    topics.joint_states.topic,
+                    topics.joint_states.type,
+                    joint_state_msg(
+                        bag_types,
+                        t_s,
+                        params['vehicle.spin_joint_names'],
+                        joints.position,
+                        joints.velocity,
+                    ),
+                ),
+                (
+                    t_ns,
+                    topics.odometry.topic,
+                    topics.odometry.type,
+                    odometry_msg(
+                        bag_types,
+                        t_s,
+                        pose,
+                        (drive.speed_m_s, 0.0, drive.yaw_rate_rad_s),
+                        frame_id=topics.world_frame,
+                    ),
+                ),
+            ]
             # The inputs of this time are in before its clock, as the evaluator takes them.
-            spin_until(executor, lambda: abs(node.tracker.input_age_s(t_s)) < 1e-6, 5.0,
-                       f'the inputs stamped {t_s:.2f} s')
+            spin_until(
+                executor,
+                lambda: abs(node.tracker.input_age_s(t_s)) < 1e-6,
+                5.0,
+                f'the inputs stamped {t_s:.2f} s',
+            )
             vehicle.publish_clock(t_ns)
             spin_until(executor, lambda: node.core.ticks == k + 1, 5.0, f'tick {k}')
-        spin_until(executor, lambda: len(collector.out.snapshots) == len(collector.out.totals)
-                   == n_ticks, 5.0, 'the last snapshots and totals')
-        spin_until(executor, lambda: sum(map(len, collector.out.wrenches.values()))
-                   == len(params.wheel_names) * n_ticks // 2, 5.0, 'the last wrenches')
+        spin_until(
+            executor,
+            lambda: len(collector.out.snapshots) == len(collector.out.totals) == n_ticks,
+            5.0,
+            'the last snapshots and totals',
+        )
+        spin_until(
+            executor,
+            lambda: (
+                sum(map(len, collector.out.wrenches.values()))
+                == len(params.wheel_names) * n_ticks // 2
+            ),
+            5.0,
+            'the last wrenches',
+        )
         spin_for(executor, 0.3)
         live = collector.out
     finally:
@@ -149,8 +188,10 @@ def test_node_and_evaluator_send_the_same_messages_tick_for_tick(tmp_path: Path)
     evaluate_bag(bag, params, tmp_path / 'eval', plots=False)
     offline = read_output_bag(tmp_path / 'eval' / 'outputs')
 
-    snapshots = [decode_wheel_snapshot(msg, params.wheel_names) for _, msg in
-                 offline[topics.wheel_snapshot.topic]]
+    snapshots = [
+        decode_wheel_snapshot(msg, params.wheel_names)
+        for _, msg in offline[topics.wheel_snapshot.topic]
+    ]
     assert len(snapshots) == len(live.snapshots) == n_ticks
     for k, ((time_s, table), got) in enumerate(zip(snapshots, live.snapshots)):
         assert time_s == got.time_s, f'snapshot time of tick {k}'
@@ -166,13 +207,20 @@ def test_node_and_evaluator_send_the_same_messages_tick_for_tick(tmp_path: Path)
         sent = live.wrenches[wheel]
         assert len(written) == len(sent) == n_ticks // 2
         for (_, a), b in zip(written, sent):
-            assert (a.header.stamp.sec, a.header.stamp.nanosec) == (b.header.stamp.sec,
-                                                                    b.header.stamp.nanosec)
+            assert (a.header.stamp.sec, a.header.stamp.nanosec) == (
+                b.header.stamp.sec,
+                b.header.stamp.nanosec,
+            )
             assert (a.wrench.force.x, a.wrench.force.y, a.wrench.force.z) == (
-                b.wrench.force.x, b.wrench.force.y, b.wrench.force.z)
+                b.wrench.force.x,
+                b.wrench.force.y,
+                b.wrench.force.z,
+            )
     maps = offline[topics.soil_map.topic]
     assert len(maps) == len(live.maps) > 3
     for (_, a), b in zip(maps, live.maps):
-        assert (a.header.stamp.sec, a.header.stamp.nanosec) == (b.header.stamp.sec,
-                                                                b.header.stamp.nanosec)
+        assert (a.header.stamp.sec, a.header.stamp.nanosec) == (
+            b.header.stamp.sec,
+            b.header.stamp.nanosec,
+        )
         assert bytes(a.data) == bytes(b.data)

@@ -7,9 +7,8 @@ import dataclasses
 import math
 
 import numpy as np
-import pytest
 from numpy.testing import assert_allclose
-
+import pytest
 from terrain_soil import physics
 from terrain_soil.core.model import compaction_law
 from terrain_soil.core.params import TerrainParams
@@ -17,10 +16,10 @@ from terrain_soil.paper.bulldozing import longitudinal_onset_m
 from terrain_soil.paper.calibration import calibrate
 from terrain_soil.paper.cli import main
 from terrain_soil.paper.element import (
-    ElementPasses,
     element_history,
     element_loading,
     element_passes,
+    ElementPasses,
     integrate_element,
     pass_statistics,
 )
@@ -31,54 +30,54 @@ from terrain_soil.paper.settings import (
     SATURATIONS_PCT,
     SPEEDS_M_S,
 )
-from terrain_soil.paper.table import RESULTS_FILE, TABLE_FILE, PaperResults, TableRow, run_paper
+from terrain_soil.paper.table import PaperResults, RESULTS_FILE, run_paper, TABLE_FILE, TableRow
 
-PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+PNG_SIGNATURE = b'\x89PNG\r\n\x1a\n'
 
 #: The rows the table and the CSV promise, in order.
 EXPECTED_KEYS = [
-    "density_rise_relative_pct",
-    "density_change_growth_pct",
-    "density_change_mean_pct",
-    "peak_power_drop_pct",
-    "final_density_change_3_pct",
-    "final_density_change_6_pct",
-    "final_density_increase_change_3_pct",
-    "final_density_increase_change_6_pct",
-    "final_density_change_s50_pct",
-    "final_density_change_s70_pct",
-    "final_density_increase_change_s50_pct",
-    "final_density_increase_change_s70_pct",
-    "final_density_1p5_g_cm3",
-    "lateral_power_orders_1p5_to_3",
-    "lateral_power_orders_3_to_6",
-    "lateral_displacement_ratio_10_25",
-    "lateral_power_ratio_10_25",
-    "lateral_trends_monotone",
-    "max_speed_r5_m_s",
-    "max_speed_r25_m_s",
-    "max_speed_r100_m_s",
-    "lateral_displacement_z0p05_mm",
-    "longitudinal_onset_cm",
-    "longitudinal_zero_then_rising",
-    "longitudinal_6_vs_3_rel6_pct",
-    "longitudinal_6_vs_3_rel3_pct",
-    "longitudinal_6_vs_1p5_rel6_pct",
-    "longitudinal_6_vs_1p5_rel1p5_pct",
-    "longitudinal_power_phi_increasing",
-    "vti_wismer_luth_resistance_ratio",
-    "vti_brixius_resistance_ratio",
-    "model_front_resistance_ratio",
-    "model_mean_resistance_ratio",
+    'density_rise_relative_pct',
+    'density_change_growth_pct',
+    'density_change_mean_pct',
+    'peak_power_drop_pct',
+    'final_density_change_3_pct',
+    'final_density_change_6_pct',
+    'final_density_increase_change_3_pct',
+    'final_density_increase_change_6_pct',
+    'final_density_change_s50_pct',
+    'final_density_change_s70_pct',
+    'final_density_increase_change_s50_pct',
+    'final_density_increase_change_s70_pct',
+    'final_density_1p5_g_cm3',
+    'lateral_power_orders_1p5_to_3',
+    'lateral_power_orders_3_to_6',
+    'lateral_displacement_ratio_10_25',
+    'lateral_power_ratio_10_25',
+    'lateral_trends_monotone',
+    'max_speed_r5_m_s',
+    'max_speed_r25_m_s',
+    'max_speed_r100_m_s',
+    'lateral_displacement_z0p05_mm',
+    'longitudinal_onset_cm',
+    'longitudinal_zero_then_rising',
+    'longitudinal_6_vs_3_rel6_pct',
+    'longitudinal_6_vs_3_rel3_pct',
+    'longitudinal_6_vs_1p5_rel6_pct',
+    'longitudinal_6_vs_1p5_rel1p5_pct',
+    'longitudinal_power_phi_increasing',
+    'vti_wismer_luth_resistance_ratio',
+    'vti_brixius_resistance_ratio',
+    'model_front_resistance_ratio',
+    'model_mean_resistance_ratio',
 ]
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope='module')
 def params() -> TerrainParams:
     return TerrainParams.from_mapping()
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope='module')
 def results(params) -> PaperResults:
     return run_paper(params)
 
@@ -92,7 +91,7 @@ def test_element_loading_geometry(params):
     """Contact patch, pressure and tire arrivals from Table 1 and the axle stations by hand."""
     v = 3.0
     loading = element_loading(params, v)
-    radius, deflection = 1.118 / 2.0, params["vehicle.tire_deflection_m"]
+    radius, deflection = 1.118 / 2.0, params['vehicle.tire_deflection_m']
     length = 2.0 * math.sqrt(deflection * (2.0 * radius - deflection))
     assert_allclose(loading.contact_length_m, length, rtol=1e-12)
     assert_allclose(loading.pressure_pa, 169e3 / 8.0 / (length * 0.279), rtol=1e-12)
@@ -103,8 +102,14 @@ def test_element_loading_geometry(params):
 def test_element_stress_peaks_once_under_each_tire(params):
     """Each tire's peak is a lone patch's centre stress: the neighbours are >= 1.2 m away."""
     loading = element_loading(params, 3.0)
-    lone = physics.rectangle_sigma_z(loading.pressure_pa, loading.contact_length_m,
-                                     params["vehicle.tire_width_m"], 0.0, 0.0, 0.05)
+    lone = physics.rectangle_sigma_z(
+        loading.pressure_pa,
+        loading.contact_length_m,
+        params['vehicle.tire_width_m'],
+        0.0,
+        0.0,
+        0.05,
+    )
     nearest = np.searchsorted(loading.time_s, loading.arrival_s)
     assert_allclose(loading.stress_pa[nearest], lone, rtol=0.01)
     assert loading.stress_pa[0] < 1e-4 * lone
@@ -124,8 +129,9 @@ def test_pass_statistics_hand_worked():
     assert_allclose(stats.density_rise_relative_pct, 100.0 * relative, rtol=1e-12)
     # Accumulated change 100, 200, 250, 275: growth 100 %, 25 %, 10 %.
     assert_allclose(stats.density_change_growth_pct, 45.0, rtol=1e-12)
-    assert_allclose(stats.density_change_mean_pct, 100.0 * (100 + 200 + 250 + 275) / 4 / 1000,
-                    rtol=1e-12)
+    assert_allclose(
+        stats.density_change_mean_pct, 100.0 * (100 + 200 + 250 + 275) / 4 / 1000, rtol=1e-12
+    )
     assert_allclose(stats.peak_power_drop_pct, -50.0, rtol=1e-12)
     # Rises 100, 100, 50, 25: the largest ratio is 1.
     assert_allclose(stats.largest_rise_ratio, 1.0, rtol=1e-12)
@@ -133,15 +139,18 @@ def test_pass_statistics_hand_worked():
 
 def test_law_arrays_broadcast_like_separate_runs(params):
     """A law with array constants integrates each parameter set as its own scalar run."""
-    stress = np.concatenate([np.linspace(0.0, 200e3, 150), np.linspace(200e3, 0.0, 150),
-                             np.zeros(200)])
+    stress = np.concatenate(
+        [np.linspace(0.0, 200e3, 150), np.linspace(200e3, 0.0, 150), np.zeros(200)]
+    )
     law = compaction_law(params)
     indices = np.array([0.2e3, 0.4e3])
     both, power_both = integrate_element(
-        stress, 1e-3, dataclasses.replace(law, compression_index_kg_m3=indices), 1250.0)
+        stress, 1e-3, dataclasses.replace(law, compression_index_kg_m3=indices), 1250.0
+    )
     for k, index in enumerate(indices):
         one, power_one = integrate_element(
-            stress, 1e-3, dataclasses.replace(law, compression_index_kg_m3=index), 1250.0)
+            stress, 1e-3, dataclasses.replace(law, compression_index_kg_m3=index), 1250.0
+        )
         assert_allclose(both[:, k], one, rtol=1e-13)
         assert_allclose(power_both[:, k], power_one, rtol=1e-13)
 
@@ -154,7 +163,7 @@ def test_element_passes_equal_the_history_summary(params):
     assert_allclose(streamed.final_density_kg_m3, summary.final_density_kg_m3, rtol=1e-14)
 
 
-@pytest.mark.parametrize("speed_m_s", SPEEDS_M_S)
+@pytest.mark.parametrize('speed_m_s', SPEEDS_M_S)
 def test_density_rise_and_peak_power_decrease_pass_by_pass(results, speed_m_s):
     """Paper 4.1: the density increase and the power of each tire fall as passes accumulate."""
     passes = results.speed_histories[speed_m_s].passes
@@ -171,15 +180,14 @@ def test_final_density_decreases_with_speed(results):
 
 def test_final_density_increases_with_saturation(results):
     """Paper Fig. 8: a wetter soil compacts more."""
-    final = [float(results.saturation_histories[s].final_density_kg_m3)
-             for s in SATURATIONS_PCT]
+    final = [float(results.saturation_histories[s].final_density_kg_m3) for s in SATURATIONS_PCT]
     assert np.all(np.diff(final) > 0.0)
 
 
 def test_final_densities_are_plausible(results, params):
     histories = [*results.speed_histories.values(), *results.saturation_histories.values()]
     final = np.array([float(h.final_density_kg_m3) for h in histories]) / 1e3
-    assert np.all(final > params["soil.bulk_density_g_cm3"])
+    assert np.all(final > params['soil.bulk_density_g_cm3'])
     assert np.all(final < PLAUSIBLE_DENSITY_G_CM3)
 
 
@@ -211,8 +219,9 @@ def test_max_speed_increases_with_radius_and_is_where_demand_meets_capacity(resu
     """Paper Fig. 12, and the slide-out speed carries exactly the capacity."""
     lat = results.lateral
     assert np.all(np.diff(lat.max_speed_m_s) > 0.0)
-    demand = physics.lateral_force_demand_n(params.wheel_load_n, lat.max_speed_m_s,
-                                            lat.turn_radius_m)
+    demand = physics.lateral_force_demand_n(
+        params.wheel_load_n, lat.max_speed_m_s, lat.turn_radius_m
+    )
     assert_allclose(demand, lat.capacity_n, rtol=1e-12)
 
 
@@ -239,19 +248,26 @@ def test_longitudinal_power_zero_below_onset_then_rising(results, params):
         assert np.all(power[below] == 0.0)
         assert np.all(np.diff(power[~below]) > 0.0)
     deep = ~below
-    assert_allclose(results.longitudinal_power_w[v2][deep],
-                    2.0 * results.longitudinal_power_w[v1][deep], rtol=1e-12)
-    assert_allclose(results.longitudinal_power_w[v2][deep],
-                    4.0 * results.longitudinal_power_w[v0][deep], rtol=1e-12)
+    assert_allclose(
+        results.longitudinal_power_w[v2][deep],
+        2.0 * results.longitudinal_power_w[v1][deep],
+        rtol=1e-12,
+    )
+    assert_allclose(
+        results.longitudinal_power_w[v2][deep],
+        4.0 * results.longitudinal_power_w[v0][deep],
+        rtol=1e-12,
+    )
 
 
 def test_longitudinal_speed_percentages_in_both_conventions(results):
     """The paper's 50 % / 76 % are the differences relative to the 6 m/s power."""
-    assert_allclose(_row(results, "longitudinal_6_vs_3_rel6_pct").model_value, 50.0, rtol=1e-9)
-    assert_allclose(_row(results, "longitudinal_6_vs_1p5_rel6_pct").model_value, 75.0, rtol=1e-9)
-    assert_allclose(_row(results, "longitudinal_6_vs_3_rel3_pct").model_value, 100.0, rtol=1e-9)
-    assert_allclose(_row(results, "longitudinal_6_vs_1p5_rel1p5_pct").model_value, 300.0,
-                    rtol=1e-9)
+    assert_allclose(_row(results, 'longitudinal_6_vs_3_rel6_pct').model_value, 50.0, rtol=1e-9)
+    assert_allclose(_row(results, 'longitudinal_6_vs_1p5_rel6_pct').model_value, 75.0, rtol=1e-9)
+    assert_allclose(_row(results, 'longitudinal_6_vs_3_rel3_pct').model_value, 100.0, rtol=1e-9)
+    assert_allclose(
+        _row(results, 'longitudinal_6_vs_1p5_rel1p5_pct').model_value, 300.0, rtol=1e-9
+    )
 
 
 def test_longitudinal_power_increases_with_friction_angle(results):
@@ -267,18 +283,18 @@ def test_longitudinal_power_increases_with_friction_angle(results):
 def test_semi_empirical_resistance_hand_worked(results, params):
     """WES N_c and Brixius B_n for one Stryker tire at RCI 552 kPa, by hand."""
     ci, b, d, w = 552e3, 0.279, 1.118, 169e3 / 8.0
-    delta, h = params["vehicle.tire_deflection_m"], 0.552
+    delta, h = params['vehicle.tire_deflection_m'], 0.552
     wes = ci * b * d / w * math.sqrt(delta / h) / (1.0 + b / (2.0 * d))
     brixius = ci * b * d / w * (1.0 + 5.0 * delta / h) / (1.0 + 3.0 * b / d)
     r = results.resistance
-    assert_allclose(r["wes_mobility_number"], wes, rtol=1e-12)
+    assert_allclose(r['wes_mobility_number'], wes, rtol=1e-12)
     numeric = 552e3 * 0.279 * 1.118 / (169e3 / 8)
-    assert_allclose(r["wismer_luth_wheel_numeric"], numeric, rtol=1e-12)
-    assert_allclose(r["wismer_luth_resistance_ratio"], 1.2 / numeric + 0.04, rtol=1e-12)
-    assert_allclose(r["brixius_mobility_number"], brixius, rtol=1e-12)
-    assert_allclose(r["brixius_resistance_ratio"], 1.0 / brixius + 0.04, rtol=1e-12)
-    assert 0.0 < r["model_mean_resistance_ratio"] < 1.0
-    assert 0.0 < r["model_front_resistance_ratio"] < 1.0
+    assert_allclose(r['wismer_luth_wheel_numeric'], numeric, rtol=1e-12)
+    assert_allclose(r['wismer_luth_resistance_ratio'], 1.2 / numeric + 0.04, rtol=1e-12)
+    assert_allclose(r['brixius_mobility_number'], brixius, rtol=1e-12)
+    assert_allclose(r['brixius_resistance_ratio'], 1.0 / brixius + 0.04, rtol=1e-12)
+    assert 0.0 < r['model_mean_resistance_ratio'] < 1.0
+    assert 0.0 < r['model_front_resistance_ratio'] < 1.0
 
 
 # --- calibration ---------------------------------------------------------------------
@@ -292,57 +308,64 @@ def test_defaults_are_the_best_of_their_calibration_neighbourhood(params):
         saturation_slopes_g_cm3=(0.24, 0.25, 0.26),
     )[0]
     assert best.as_params() == {
-        "vehicle.tire_deflection_m": params["vehicle.tire_deflection_m"],
-        "soil.compression_index_g_cm3": params["soil.compression_index_g_cm3"],
-        "soil.preconsolidation_stress_kpa": params["soil.preconsolidation_stress_kpa"],
-        "soil.saturation_slope_g_cm3": params["soil.saturation_slope_g_cm3"],
-    }, "defaults are no longer the calibration optimum: run terrain-soil-paper OUT --calibrate"
+        'vehicle.tire_deflection_m': params['vehicle.tire_deflection_m'],
+        'soil.compression_index_g_cm3': params['soil.compression_index_g_cm3'],
+        'soil.preconsolidation_stress_kpa': params['soil.preconsolidation_stress_kpa'],
+        'soil.saturation_slope_g_cm3': params['soil.saturation_slope_g_cm3'],
+    }, 'defaults are no longer the calibration optimum: run terrain-soil-paper OUT --calibrate'
     assert math.isfinite(best.score)
 
 
 def test_calibration_rejects_implausible_densities(params):
-    (only,) = calibrate(params, deflections_m=(0.04,), compression_indices_g_cm3=(0.4,),
-                              preconsolidation_stresses_kpa=(75.0,),
-                              saturation_slopes_g_cm3=(0.25,), max_density_g_cm3=1.0)
+    (only,) = calibrate(
+        params,
+        deflections_m=(0.04,),
+        compression_indices_g_cm3=(0.4,),
+        preconsolidation_stresses_kpa=(75.0,),
+        saturation_slopes_g_cm3=(0.25,),
+        max_density_g_cm3=1.0,
+    )
     assert only.score == math.inf
     assert only.max_final_density_g_cm3 > 1.0
 
 
 # --- the command ---------------------------------------------------------------------
 def test_main_writes_every_file(tmp_path, capsys):
-    out = tmp_path / "paper"
+    out = tmp_path / 'paper'
     assert main([out]) == 0
     for name in FIGURE_FILES:
         data = (out / name).read_bytes()
         assert data.startswith(PNG_SIGNATURE), name
         assert len(data) > 5000, name
-    with (out / RESULTS_FILE).open(newline="") as stream:
+    with (out / RESULTS_FILE).open(newline='') as stream:
         rows = list(csv.DictReader(stream))
-    assert [row["key"] for row in rows] == EXPECTED_KEYS
-    assert all(math.isfinite(float(row["model_value"])) for row in rows)
+    assert [row['key'] for row in rows] == EXPECTED_KEYS
+    assert all(math.isfinite(float(row['model_value'])) for row in rows)
     table = (out / TABLE_FILE).read_text().splitlines()
-    assert table[0] == "| quantity | paper | model | agreement / why |"
+    assert table[0] == '| quantity | paper | model | agreement / why |'
     assert len(table) == 2 + len(EXPECTED_KEYS)
     printed = capsys.readouterr().out.splitlines()
-    assert sum("wrote fig" in line for line in printed) == len(FIGURE_FILES)
+    assert sum('wrote fig' in line for line in printed) == len(FIGURE_FILES)
 
 
-@pytest.mark.parametrize("text", ["vehicle: [unclosed\n", "soil:\n  no_such_parameter: 1.0\n",
-                                  "soil:\n  cohesion_kpa: -5.0\n"])
+@pytest.mark.parametrize(
+    'text',
+    ['vehicle: [unclosed\n', 'soil:\n  no_such_parameter: 1.0\n', 'soil:\n  cohesion_kpa: -5.0\n'],
+)
 def test_main_rejects_a_bad_parameter_file(tmp_path, capsys, text):
-    yaml_path = tmp_path / "bad.yaml"
+    yaml_path = tmp_path / 'bad.yaml'
     yaml_path.write_text(text)
-    assert main([tmp_path / "out", "--params", yaml_path]) == 2
+    assert main([tmp_path / 'out', '--params', yaml_path]) == 2
     err = capsys.readouterr().err
     assert len(err.strip().splitlines()) == 1
-    assert "Traceback" not in err
-    assert not (tmp_path / "out").exists()
+    assert 'Traceback' not in err
+    assert not (tmp_path / 'out').exists()
 
 
 def test_main_rejects_an_unwritable_out_dir(tmp_path, capsys):
-    blocker = tmp_path / "a_file"
-    blocker.write_text("not a directory")
-    assert main([blocker / "out"]) == 2
+    blocker = tmp_path / 'a_file'
+    blocker.write_text('not a directory')
+    assert main([blocker / 'out']) == 2
     err = capsys.readouterr().err
     assert len(err.strip().splitlines()) == 1
-    assert "Traceback" not in err
+    assert 'Traceback' not in err

@@ -4,7 +4,6 @@ import os
 
 from ament_pep257.main import main
 import pytest
-
 from test_flake8 import LINTED, ROOT
 
 

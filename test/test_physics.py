@@ -5,9 +5,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import pytest
 from numpy.testing import assert_allclose
-
+import pytest
 from terrain_soil import physics
 from terrain_soil.physics import compaction
 
@@ -22,7 +21,7 @@ def _disk_integral(func, radius_m: float, n_r: int = 400, n_t: int = 256) -> flo
     return float((func(rr * np.cos(tt), rr * np.sin(tt)) * area).sum())
 
 
-@pytest.mark.parametrize("depth_m", [0.05, 0.2, 0.6])
+@pytest.mark.parametrize('depth_m', [0.05, 0.2, 0.6])
 def test_boussinesq_centreline_of_uniform_circle(depth_m):
     """Eq. 1 summed over a uniformly loaded disk equals q [1 - (1 + (a/z)^2)^-1.5]."""
     q, a = 100e3, 0.15
@@ -34,7 +33,7 @@ def test_boussinesq_centreline_of_uniform_circle(depth_m):
     assert_allclose(_disk_integral(stress, a), expected, rtol=2e-3)
 
 
-@pytest.mark.parametrize("concentration", [3.0, 4.0, 6.0])
+@pytest.mark.parametrize('concentration', [3.0, 4.0, 6.0])
 def test_boussinesq_equilibrium_on_a_plane(concentration):
     """The vertical stress on any horizontal plane integrates to the load, for any nu."""
     load, z = 10e3, 0.3
@@ -66,7 +65,7 @@ def _newmark(m: float, n: float) -> float:
 
 
 @pytest.mark.parametrize(
-    ("m", "n", "factor"),
+    ('m', 'n', 'factor'),
     [  # Newmark's tabulated influence values (m = B/z, n = L/z), e.g. Das, Principles of
         # Geotechnical Engineering, table of I_3.
         (0.5, 0.5, 0.0840),
@@ -83,7 +82,7 @@ def test_rectangle_corner_matches_newmark_table(m, n, factor):
     assert_allclose(corner, factor, atol=2e-4)
 
 
-@pytest.mark.parametrize(("m", "n"), [(0.3, 0.7), (1.5, 1.2), (3.0, 3.0), (5.0, 0.8), (10.0, 4.0)])
+@pytest.mark.parametrize(('m', 'n'), [(0.3, 0.7), (1.5, 1.2), (3.0, 3.0), (5.0, 0.8), (10.0, 4.0)])
 def test_rectangle_corner_matches_newmark_formula_across_the_branch(m, n):
     """Holl's form needs no branch; Newmark's does where m^2 n^2 > m^2 + n^2 + 1."""
     z = 0.1
@@ -140,8 +139,11 @@ def test_cerruti_half_plane_integral_is_h_over_pi_and_total_zero():
     half = (physics.cerruti_sigma_z(h, rr * np.cos(tt), rr * np.sin(tt), z) * area).sum()
     assert_allclose(half, h / np.pi, rtol=2e-3)
     tt_full = tt + np.pi / 2
-    full = (physics.cerruti_sigma_z(h, rr * np.cos(tt_full * 2), rr * np.sin(tt_full * 2), z)
-            * area * 2).sum()
+    full = (
+        physics.cerruti_sigma_z(h, rr * np.cos(tt_full * 2), rr * np.sin(tt_full * 2), z)
+        * area
+        * 2
+    ).sum()
     assert abs(full) < 1e-6 * h
 
 
@@ -162,19 +164,30 @@ def test_patch_kernel_is_the_sum_of_the_three_solutions():
     rng = np.random.default_rng(7)
     x, y = rng.uniform(-1, 1, (2, 500))
     z = rng.uniform(0.01, 0.5, 500)
-    reference = (physics.rectangle_sigma_z(1e5, 0.6, 0.28, x, y, z)
-                 + physics.rectangle_shear_sigma_z(2e4, 0.6, 0.28, x, y, z)
-                 + physics.rectangle_shear_sigma_z(-3e4, 0.28, 0.6, y, x, z))
-    assert_allclose(physics.patch_sigma_z(1e5, 2e4, -3e4, 0.6, 0.28, x, y, z), reference,
-                    rtol=1e-9, atol=1e-6)
+    reference = (
+        physics.rectangle_sigma_z(1e5, 0.6, 0.28, x, y, z)
+        + physics.rectangle_shear_sigma_z(2e4, 0.6, 0.28, x, y, z)
+        + physics.rectangle_shear_sigma_z(-3e4, 0.28, 0.6, y, x, z)
+    )
+    assert_allclose(
+        physics.patch_sigma_z(1e5, 2e4, -3e4, 0.6, 0.28, x, y, z), reference, rtol=1e-9, atol=1e-6
+    )
     f32 = np.float32
-    single = physics.patch_sigma_z(f32(1e5), f32(2e4), f32(-3e4), f32(0.6), f32(0.28),
-                                   x.astype(f32), y.astype(f32), z.astype(f32))
+    single = physics.patch_sigma_z(
+        f32(1e5),
+        f32(2e4),
+        f32(-3e4),
+        f32(0.6),
+        f32(0.28),
+        x.astype(f32),
+        y.astype(f32),
+        z.astype(f32),
+    )
     assert single.dtype == np.float32
     assert_allclose(single, reference, atol=0.05)  # Pa, against ~1e5 Pa
 
 
-@pytest.mark.parametrize("depth_m", [0.2, 0.45])
+@pytest.mark.parametrize('depth_m', [0.2, 0.45])
 def test_froehlich_patch_with_factor_3_is_the_closed_rectangle(depth_m):
     """The 8 x 4 point-load sum of Eq. 1 at nu = 3 agrees with Holl's rectangle within 1 % of p."""
     pressure, length, width = np.array([180e3, 100e3]), np.array([0.415, 0.6]), 0.279
@@ -212,9 +225,14 @@ def test_contact_patch_of_the_stryker_tire():
 
 # --- Eq. 3 and the compaction law ------------------------------------------------------
 LAW = physics.CompactionLaw(
-    reference_density_kg_m3=1270.0, reference_stress_pa=20e3, compression_index_kg_m3=200.0,
-    saturation=0.5, reference_saturation=0.5, saturation_slope_kg_m3=300.0,
-    rebound_kg_m3=20.0, time_constant_s=0.2,
+    reference_density_kg_m3=1270.0,
+    reference_stress_pa=20e3,
+    compression_index_kg_m3=200.0,
+    saturation=0.5,
+    reference_saturation=0.5,
+    saturation_slope_kg_m3=300.0,
+    rebound_kg_m3=20.0,
+    time_constant_s=0.2,
 )
 
 
@@ -261,7 +279,7 @@ def test_compaction_power_is_never_negative_and_matches_work():
 
 
 # --- Eq. 4: Janosi-Hanamoto -------------------------------------------------------------
-@pytest.mark.parametrize("j", [0.0, 0.05, 0.1, np.array([0.01, 1.0])])
+@pytest.mark.parametrize('j', [0.0, 0.05, 0.1, np.array([0.01, 1.0])])
 def test_janosi_hanamoto(j):
     tau = physics.janosi_hanamoto_shear_stress(100e3, j, 27.4e3, math.radians(17), 0.1)
     expected = (27.4e3 + 100e3 * math.tan(math.radians(17))) * (1 - np.exp(-np.asarray(j) / 0.1))
@@ -269,12 +287,21 @@ def test_janosi_hanamoto(j):
 
 
 def test_thrust_tends_to_capacity_and_vanishes_without_slip():
-    args = dict(normal_load_n=21e3, contact_area_m2=0.2, contact_length_m=0.7,
-                cohesion_pa=27.4e3, friction_angle_rad=math.radians(17), shear_modulus_m=0.1)
+    args = dict(
+        normal_load_n=21e3,
+        contact_area_m2=0.2,
+        contact_length_m=0.7,
+        cohesion_pa=27.4e3,
+        friction_angle_rad=math.radians(17),
+        shear_modulus_m=0.1,
+    )
     capacity = 27.4e3 * 0.2 + 21e3 * math.tan(math.radians(17))
     assert physics.janosi_hanamoto_thrust(slip=0.0, **args) == 0.0
-    assert_allclose(physics.janosi_hanamoto_thrust(slip=1.0, **args),
-                    capacity * (1 - 0.1 / 0.7 * (1 - math.exp(-7))), rtol=1e-12)
+    assert_allclose(
+        physics.janosi_hanamoto_thrust(slip=1.0, **args),
+        capacity * (1 - 0.1 / 0.7 * (1 - math.exp(-7))),
+        rtol=1e-12,
+    )
     assert physics.janosi_hanamoto_thrust(slip=-0.5, **args) < 0
 
 
@@ -289,8 +316,9 @@ def test_passive_bulldozing_force_and_reduction():
     expected = 0.3 * (0.5 * 12e3 * 0.1**2 * n_phi + 2 * 27.4e3 * 0.1 * math.sqrt(n_phi))
     full = physics.passive_bulldozing_force(0.3, 0.1, 12e3, 27.4e3, math.radians(17))
     assert_allclose(full, expected, rtol=1e-12)
-    reduced = physics.passive_bulldozing_force(0.3, 0.1, 12e3, 27.4e3, math.radians(17),
-                                               shear_displacement_m=0.1, shear_modulus_m=0.1)
+    reduced = physics.passive_bulldozing_force(
+        0.3, 0.1, 12e3, 27.4e3, math.radians(17), shear_displacement_m=0.1, shear_modulus_m=0.1
+    )
     assert_allclose(reduced, expected * (1 - math.exp(-1)), rtol=1e-12)
     assert physics.passive_bulldozing_force(0.3, -0.1, 12e3, 27.4e3, 0.3) == 0.0
 
@@ -310,8 +338,9 @@ def test_longitudinal_wedge_onset_near_paper():
 def test_turning_slide_out_is_where_demand_meets_capacity():
     load, area, length, z = 21.1e3, 0.19, 0.69, 0.05
     c, phi, gamma, k = 27.4e3, math.radians(17), 12.26e3, 0.1
-    capacity = (physics.lateral_shear_capacity_n(load, area, c, phi)
-                + physics.lateral_bulldozing_capacity_n(length, z, gamma, c, phi))
+    capacity = physics.lateral_shear_capacity_n(
+        load, area, c, phi
+    ) + physics.lateral_bulldozing_capacity_n(length, z, gamma, c, phi)
     radius = np.array([10.0, 30.0])
     vmax = physics.max_turning_speed_m_s(radius, capacity, load)
     demand_at_vmax = physics.lateral_force_demand_n(load, vmax, radius)
@@ -328,6 +357,7 @@ def test_lateral_power_grows_with_speed_fifth_power_at_small_load():
     load, capacity, k, length = 21e3, 1e6, 0.1, 0.7
     v = np.array([1.5, 3.0])
     demand = physics.lateral_force_demand_n(load, v, 30.0)
-    power = physics.lateral_power_w(demand, physics.lateral_displacement_m(demand, capacity, k),
-                                    v, length)
+    power = physics.lateral_power_w(
+        demand, physics.lateral_displacement_m(demand, capacity, k), v, length
+    )
     assert_allclose(np.log10(power[1] / power[0]), 5 * math.log10(2), rtol=1e-3)

@@ -9,34 +9,41 @@ does contain, and exit code 2 (:data:`~terrain_soil.bag.errors.EXIT_REFUSED`).
 from __future__ import annotations
 
 import argparse
-import sys
 from collections.abc import Sequence
 from pathlib import Path
+import sys
 
-from terrain_soil.bag.errors import EXIT_REFUSED, BagEvalError
+from terrain_soil.bag.errors import BagEvalError, EXIT_REFUSED
 from terrain_soil.bag.evaluate import evaluate_bag
 from terrain_soil.core.params import ParamError, TerrainParams
 
-__all__ = ["build_parser", "main"]
+__all__ = ['build_parser', 'main']
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The ``terrain-soil-eval`` argument parser."""
     p = argparse.ArgumentParser(
-        prog="terrain-soil-eval",
-        description="Evaluate a recorded drive (rosbag2, MCAP or sqlite3) with the terrain model "
-                    "and write an output bag, wheels.csv, summary.json and plots.")
-    p.add_argument("bag", type=Path, help="rosbag2 folder (with metadata.yaml)")
-    p.add_argument("--params", type=Path, required=True, help="ROS 2 parameters file (YAML)")
-    p.add_argument("--out", type=Path, required=True, help="output folder")
-    p.add_argument("--rate-hz", type=float, default=None,
-                   help="model step rate in bag time [Hz] (default: the parameters' update_rate_hz)")
-    p.add_argument("--joint-topic", default=None, help="sensor_msgs/msg/JointState topic")
-    p.add_argument("--odom-topic", default=None, help="nav_msgs/msg/Odometry topic")
-    p.add_argument("--pose-topic", default=None,
-                   help="geometry_msgs/msg/PoseStamped topic that overrides the odometry pose "
-                        "(e.g. UTM)")
-    p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+        prog='terrain-soil-eval',
+        description='Evaluate a recorded drive (rosbag2, MCAP or sqlite3) with the terrain model '
+        'and write an output bag, wheels.csv, summary.json and plots.',
+    )
+    p.add_argument('bag', type=Path, help='rosbag2 folder (with metadata.yaml)')
+    p.add_argument('--params', type=Path, required=True, help='ROS 2 parameters file (YAML)')
+    p.add_argument('--out', type=Path, required=True, help='output folder')
+    p.add_argument(
+        '--rate-hz',
+        type=float,
+        default=None,
+        help="model step rate in bag time [Hz] (default: the parameters' update_rate_hz)",
+    )
+    p.add_argument('--joint-topic', default=None, help='sensor_msgs/msg/JointState topic')
+    p.add_argument('--odom-topic', default=None, help='nav_msgs/msg/Odometry topic')
+    p.add_argument(
+        '--pose-topic',
+        default=None,
+        help='geometry_msgs/msg/PoseStamped topic that overrides the odometry pose (e.g. UTM)',
+    )
+    p.add_argument('--no-plots', action='store_true', help='skip the PNG figures')
     return p
 
 
@@ -45,24 +52,35 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         params = TerrainParams.from_yaml(args.params)
-        result = evaluate_bag(args.bag, params, args.out, rate_hz=args.rate_hz,
-                              joint_topic=args.joint_topic, odom_topic=args.odom_topic,
-                              pose_topic=args.pose_topic, progress=sys.stderr,
-                              plots=not args.no_plots)
+        result = evaluate_bag(
+            args.bag,
+            params,
+            args.out,
+            rate_hz=args.rate_hz,
+            joint_topic=args.joint_topic,
+            odom_topic=args.odom_topic,
+            pose_topic=args.pose_topic,
+            progress=sys.stderr,
+            plots=not args.no_plots,
+        )
     except (BagEvalError, ParamError) as err:
-        print(f"terrain-soil-eval: error: {err}", file=sys.stderr)
+        print(f'terrain-soil-eval: error: {err}', file=sys.stderr)
         return EXIT_REFUSED
-    for note in result.summary["notes"]:
-        print(f"note: {note}", file=sys.stderr)
+    for note in result.summary['notes']:
+        print(f'note: {note}', file=sys.stderr)
     s = result.summary
-    print(f"{s['steps']} steps at {s['rate_hz']:g} Hz over {s['duration_s']:.2f} s of bag time, "
-          f"{s['distance_m']:.2f} m driven, {1e-3 * s['energy_j']:.2f} kJ into the soil, "
-          f"max sinkage {1e3 * s['max_sinkage_m']:.1f} mm")
-    print(f"speed: {result.ms_per_step:.2f} ms per step (reading + stepping + writing), "
-          f"real-time factor {result.real_time_factor:.2f}x")
-    print(f"wrote {', '.join(p.name for p in result.files)} to {args.out}")
+    print(
+        f'{s["steps"]} steps at {s["rate_hz"]:g} Hz over {s["duration_s"]:.2f} s of bag time, '
+        f'{s["distance_m"]:.2f} m driven, {1e-3 * s["energy_j"]:.2f} kJ into the soil, '
+        f'max sinkage {1e3 * s["max_sinkage_m"]:.1f} mm'
+    )
+    print(
+        f'speed: {result.ms_per_step:.2f} ms per step (reading + stepping + writing), '
+        f'real-time factor {result.real_time_factor:.2f}x'
+    )
+    print(f'wrote {", ".join(p.name for p in result.files)} to {args.out}')
     return 0
 
 
-if __name__ == "__main__":
+if __name__ == '__main__':
     sys.exit(main())

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-__all__ = ["EXIT_REFUSED", "BagEvalError", "BagMetadataError"]
+__all__ = ['EXIT_REFUSED', 'BagEvalError', 'BagMetadataError']
 
 #: Exit code of ``terrain-soil-eval`` for a bag or option it refuses.
 EXIT_REFUSED = 2

@@ -25,16 +25,16 @@ cannot be evaluated is refused with a :class:`~terrain_soil.bag.errors.BagEvalEr
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 import math
 import multiprocessing
-import time
-from dataclasses import dataclass
 from pathlib import Path
+import time
 from typing import Any, TextIO
 
 from terrain_soil.bag.errors import BagEvalError
 from terrain_soil.bag.reader import BagInputs, read_inputs
-from terrain_soil.bag.writer import OUTPUT_BAG_NAME, BackgroundBagWriter, OutputBagWriter
+from terrain_soil.bag.writer import BackgroundBagWriter, OUTPUT_BAG_NAME, OutputBagWriter
 from terrain_soil.bridge.loop import LoopCore, TickStatus
 from terrain_soil.bridge.topics import load_topic_config
 from terrain_soil.core.params import TerrainParams
@@ -42,7 +42,7 @@ from terrain_soil.report.log import ResultLog
 from terrain_soil.report.outputs import write_outputs
 from terrain_soil.report.summary import summarize
 
-__all__ = ["EvalResult", "evaluate_bag"]
+__all__ = ['EvalResult', 'evaluate_bag']
 
 
 # --- the evaluation -------------------------------------------------------------------
@@ -84,13 +84,15 @@ class _Progress:
             return
         self._shown = permille
         filled = 30 * done // self.total
-        self.stream.write(f"\r[{'#' * filled}{'.' * (30 - filled)}] {permille / 10:5.1f}% "
-                          f"{done}/{self.total} steps")
+        self.stream.write(
+            f'\r[{"#" * filled}{"." * (30 - filled)}] {permille / 10:5.1f}% '
+            f'{done}/{self.total} steps'
+        )
         self.stream.flush()
 
     def close(self) -> None:
         if self.stream is not None:
-            self.stream.write("\n")
+            self.stream.write('\n')
             self.stream.flush()
 
 
@@ -98,20 +100,29 @@ def _check_wheel_joints(inputs: BagInputs, params: TerrainParams) -> None:
     """Refuse a bag whose JointState names none of the parameters' wheel spin joints."""
     seen: dict[str, None] = {}
     for item in inputs.messages:
-        if item.kind == "joint":
+        if item.kind == 'joint':
             seen.update(dict.fromkeys(item.msg.name))
-    wanted = list(params["vehicle.spin_joint_names"])
+    wanted = list(params['vehicle.spin_joint_names'])
     if not set(wanted) & set(seen):
         raise BagEvalError(
             f"{inputs.selection.joint_topic} has none of the parameters' wheel joints "
-            f"({', '.join(wanted)}); its joints are {', '.join(seen) or 'none'}; list them in "
-            "vehicle.spin_joint_names of the parameters file")
+            f'({", ".join(wanted)}); its joints are {", ".join(seen) or "none"}; list them in '
+            'vehicle.spin_joint_names of the parameters file'
+        )
 
 
-def evaluate_bag(bag: str | Path, params: TerrainParams, out_dir: str | Path, *,
-                 rate_hz: float | None = None, joint_topic: str | None = None,
-                 odom_topic: str | None = None, pose_topic: str | None = None,
-                 progress: TextIO | None = None, plots: bool = True) -> EvalResult:
+def evaluate_bag(
+    bag: str | Path,
+    params: TerrainParams,
+    out_dir: str | Path,
+    *,
+    rate_hz: float | None = None,
+    joint_topic: str | None = None,
+    odom_topic: str | None = None,
+    pose_topic: str | None = None,
+    progress: TextIO | None = None,
+    plots: bool = True,
+) -> EvalResult:
     """
     Evaluate a bag and write every output into ``out_dir``.
 
@@ -140,31 +151,39 @@ def evaluate_bag(bag: str | Path, params: TerrainParams, out_dir: str | Path, *,
     ------
     BagEvalError
         For a bag or option that cannot be evaluated.
+
     """
-    rate = float(params["update_rate_hz"] if rate_hz is None else rate_hz)
+    rate = float(params['update_rate_hz'] if rate_hz is None else rate_hz)
     if not (math.isfinite(rate) and rate > 0.0):
-        raise BagEvalError(f"--rate-hz must be a positive number, got {rate_hz!r}")
+        raise BagEvalError(f'--rate-hz must be a positive number, got {rate_hz!r}')
     wall0 = time.perf_counter()
-    inputs = read_inputs(bag, joint_topic=joint_topic, odom_topic=odom_topic, pose_topic=pose_topic)
+    inputs = read_inputs(
+        bag, joint_topic=joint_topic, odom_topic=odom_topic, pose_topic=pose_topic
+    )
     _check_wheel_joints(inputs, params)
     start_ns, end_ns = inputs.start_ns, inputs.end_ns
     step_ns = 1e9 / rate
     # Ticks at the first message and every step after it, as the node ticks on the bag's clock.
     n_steps = int((end_ns - start_ns) // step_ns)
     if n_steps == 0:
-        raise BagEvalError(f"{bag} spans {(end_ns - start_ns) * 1e-9:.3f} s of inputs, less than one "
-                           f"step at {rate:g} Hz")
+        raise BagEvalError(
+            f'{bag} spans {(end_ns - start_ns) * 1e-9:.3f} s of inputs, less than one '
+            f'step at {rate:g} Hz'
+        )
     n_ticks = n_steps + 1
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     log = ResultLog(params.wheel_names)
     # The output bag is written in a forked child where the platform can fork.
-    writer_class = (BackgroundBagWriter if "fork" in multiprocessing.get_all_start_methods()
-                    else OutputBagWriter)
+    writer_class = (
+        BackgroundBagWriter
+        if 'fork' in multiprocessing.get_all_start_methods()
+        else OutputBagWriter
+    )
     writer = writer_class(out / OUTPUT_BAG_NAME, params)
     core = LoopCore(params, load_topic_config(), writer.types, rate_hz=rate)
-    take = {"joint": core.take_joint_state, "odom": core.take_odometry, "pose": core.take_pose}
-    stale_timeout = params["stale_input_timeout_s"]
+    take = {'joint': core.take_joint_state, 'odom': core.take_odometry, 'pose': core.take_pose}
+    stale_timeout = params['stale_input_timeout_s']
     bar = _Progress(n_ticks, progress)
     model_errors = 0
     try:
@@ -180,8 +199,12 @@ def evaluate_bag(bag: str | Path, params: TerrainParams, out_dir: str | Path, *,
                 k_msg += 1
             tick = core.tick(now_ns)
             model_errors += tick.status is TickStatus.MODEL_ERROR
-            log.add((now_ns - start_ns) * 1e-9, tick.result, core.tracker.vehicle_pose(),
-                    tick.status is TickStatus.STALE)
+            log.add(
+                (now_ns - start_ns) * 1e-9,
+                tick.result,
+                core.tracker.vehicle_pose(),
+                tick.status is TickStatus.STALE,
+            )
             writer.write_step(now_ns, tick.result, wrench_wheels=tick.wrench_wheels)
             if tick.soil_map is not None:
                 writer.write_map(now_ns, tick.soil_map)
@@ -196,32 +219,39 @@ def evaluate_bag(bag: str | Path, params: TerrainParams, out_dir: str | Path, *,
     tracker, model = core.tracker, core.model
     duration_s = (end_ns - start_ns) * 1e-9
     if tracker.ignored_joints:
-        ignored = ", ".join(sorted(tracker.ignored_joints))
-        inputs.notes.append(f"joint states: ignored non-wheel joints {ignored}")
+        ignored = ', '.join(sorted(tracker.ignored_joints))
+        inputs.notes.append(f'joint states: ignored non-wheel joints {ignored}')
     if tracker.integrating_twist:
-        inputs.notes.append("odometry: pose is zero or frozen; integrated the twist")
+        inputs.notes.append('odometry: pose is zero or frozen; integrated the twist')
     if all(log.stale):
-        inputs.notes.append(f"every step had stale or missing inputs (older than {stale_timeout:g} s): "
-                            "zero forces throughout; check the bag's stamps")
+        inputs.notes.append(
+            f'every step had stale or missing inputs (older than {stale_timeout:g} s): '
+            "zero forces throughout; check the bag's stamps"
+        )
     if tracker.counts:
-        counted = ", ".join(f"{kind} {n}" for kind, n in sorted(tracker.counts.items()))
-        inputs.notes.append(f"input rejections: {counted}")
+        counted = ', '.join(f'{kind} {n}' for kind, n in sorted(tracker.counts.items()))
+        inputs.notes.append(f'input rejections: {counted}')
     missing = tracker.missing_wheels()
     if missing:
-        inputs.notes.append(f"joint states: no spin joint seen for {', '.join(missing)}")
+        inputs.notes.append(f'joint states: no spin joint seen for {", ".join(missing)}')
     extra = {
-        "bag": Path(bag).name,
-        "storage": inputs.storage,
-        "topics": {"joint_states": inputs.selection.joint_topic, "odometry": inputs.selection.odom_topic,
-                   "pose": inputs.selection.pose_topic},
-        "integrated_twist": bool(tracker.integrating_twist),
-        "stamps_from_receive_time": inputs.stamps_from_receive_time,
-        "ignored_joints": sorted(tracker.ignored_joints),
-        "model_resets": core.input_resets,
-        "model_errors": model_errors,
-        "notes": inputs.notes,
+        'bag': Path(bag).name,
+        'storage': inputs.storage,
+        'topics': {
+            'joint_states': inputs.selection.joint_topic,
+            'odometry': inputs.selection.odom_topic,
+            'pose': inputs.selection.pose_topic,
+        },
+        'integrated_twist': bool(tracker.integrating_twist),
+        'stamps_from_receive_time': inputs.stamps_from_receive_time,
+        'ignored_joints': sorted(tracker.ignored_joints),
+        'model_resets': core.input_resets,
+        'model_errors': model_errors,
+        'notes': inputs.notes,
     }
-    summary = summarize(log, duration_s=duration_s, rate_hz=rate, rejections=tracker.counts, extra=extra)
+    summary = summarize(
+        log, duration_s=duration_s, rate_hz=rate, rejections=tracker.counts, extra=extra
+    )
     files = write_outputs(out, log, summary, model if plots else None, title=Path(bag).name)
     files.insert(0, out / OUTPUT_BAG_NAME)
     return EvalResult(log, summary, files, wall_loop, n_ticks, duration_s)

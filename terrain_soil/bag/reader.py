@@ -13,34 +13,33 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 from rosbags.highlevel import AnyReader
 from rosbags.typesys.store import Typestore
-
 from terrain_soil.bag.errors import BagEvalError, BagMetadataError
 from terrain_soil.bag.typestore import jazzy_typestore
 from terrain_soil.bridge.messages import stamp_to_s
-from terrain_soil.bridge.topics import TopicConfig, load_topic_config
+from terrain_soil.bridge.topics import load_topic_config, TopicConfig
+import yaml
 
 __all__ = [
-    "JOINT_STATE_TYPE",
-    "ODOMETRY_TYPE",
-    "POSE_TYPE",
-    "BagInputs",
-    "BagMetadata",
-    "InputMessage",
-    "TopicSelection",
-    "bag_topics",
-    "iter_messages",
-    "read_bag_metadata",
-    "read_inputs",
-    "read_output_bag",
-    "select_topics",
+    'JOINT_STATE_TYPE',
+    'ODOMETRY_TYPE',
+    'POSE_TYPE',
+    'BagInputs',
+    'BagMetadata',
+    'InputMessage',
+    'TopicSelection',
+    'bag_topics',
+    'iter_messages',
+    'read_bag_metadata',
+    'read_inputs',
+    'read_output_bag',
+    'select_topics',
 ]
 
-JOINT_STATE_TYPE = "sensor_msgs/msg/JointState"
-ODOMETRY_TYPE = "nav_msgs/msg/Odometry"
-POSE_TYPE = "geometry_msgs/msg/PoseStamped"
+JOINT_STATE_TYPE = 'sensor_msgs/msg/JointState'
+ODOMETRY_TYPE = 'nav_msgs/msg/Odometry'
+POSE_TYPE = 'geometry_msgs/msg/PoseStamped'
 # Header stamps this far from the receive times are in another time base (sim vs wall).
 _STAMP_OFFSET_LIMIT_S = 1.0
 
@@ -60,6 +59,7 @@ class BagMetadata:
     topics : tuple of (str, str)
         ``(topic, message type)`` per listed topic, in file order; the name is '?' and the
         type '' where the file leaves them out.
+
     """
 
     storage: str
@@ -84,28 +84,29 @@ def read_bag_metadata(path: str | Path) -> BagMetadata:
     ------
     BagMetadataError
         When the file is missing, is not YAML or has no ``rosbag2_bagfile_information``.
+
     """
-    file = Path(path) / "metadata.yaml"
+    file = Path(path) / 'metadata.yaml'
     try:
-        info = yaml.safe_load(file.read_text())["rosbag2_bagfile_information"]
-        listed = info.get("topics_with_message_count") or []
-        entries = [t.get("topic_metadata") or {} for t in listed]
+        info = yaml.safe_load(file.read_text())['rosbag2_bagfile_information']
+        listed = info.get('topics_with_message_count') or []
+        entries = [t.get('topic_metadata') or {} for t in listed]
         return BagMetadata(
-            storage=str(info.get("storage_identifier") or ""),
-            message_count=int(info.get("message_count") or 0),
-            topics=tuple((str(e.get("name", "?")), str(e.get("type") or "")) for e in entries),
+            storage=str(info.get('storage_identifier') or ''),
+            message_count=int(info.get('message_count') or 0),
+            topics=tuple((str(e.get('name', '?')), str(e.get('type') or '')) for e in entries),
         )
     except Exception as err:  # noqa: BLE001 - any malformed file becomes one line
-        detail = " ".join(str(err).split()) or type(err).__name__
-        raise BagMetadataError(f"{file} cannot be read ({detail})") from err
+        detail = ' '.join(str(err).split()) or type(err).__name__
+        raise BagMetadataError(f'{file} cannot be read ({detail})') from err
 
 
 def _metadata_topics(meta: BagMetadata | None) -> str:
     """The topics a metadata.yaml names, for a refusal line."""
     if meta is None:
-        return "an unreadable metadata.yaml"
-    listed = [f"{name} ({msgtype or 'type missing'})" for name, msgtype in meta.topics]
-    return ", ".join(listed) or "no topics"
+        return 'an unreadable metadata.yaml'
+    listed = [f'{name} ({msgtype or "type missing"})' for name, msgtype in meta.topics]
+    return ', '.join(listed) or 'no topics'
 
 
 def _metadata_or_none(path: Path) -> BagMetadata | None:
@@ -123,9 +124,11 @@ def _check_metadata_types(path: Path) -> None:
         return
     untyped = [name for name, msgtype in meta.topics if not msgtype]
     if untyped:
-        raise BagEvalError(f"{path}/metadata.yaml gives no message type for {', '.join(untyped)}; "
-                           f"it names {_metadata_topics(meta)}; `ros2 bag reindex {path}` rebuilds "
-                           "it from the storage file")
+        raise BagEvalError(
+            f'{path}/metadata.yaml gives no message type for {", ".join(untyped)}; '
+            f'it names {_metadata_topics(meta)}; `ros2 bag reindex {path}` rebuilds '
+            'it from the storage file'
+        )
 
 
 # --- topics ----------------------------------------------------------------------------------
@@ -142,23 +145,31 @@ class TopicSelection:
         PoseStamped topic, '' for none.
     notes : tuple of str
         One line per choice that was not the configured one.
+
     """
 
     joint_topic: str
     odom_topic: str
-    pose_topic: str = ""
+    pose_topic: str = ''
     notes: tuple[str, ...] = ()
 
 
 def _describe_topics(topics: dict[str, tuple[str, int]]) -> str:
     if not topics:
-        return "no topics"
-    return ", ".join(f"{name} ({msgtype}, {count} msgs)" for name, (msgtype, count) in sorted(topics.items()))
+        return 'no topics'
+    return ', '.join(
+        f'{name} ({msgtype}, {count} msgs)' for name, (msgtype, count) in sorted(topics.items())
+    )
 
 
-def select_topics(topics: dict[str, tuple[str, int]], *, joint_topic: str | None = None,
-                  odom_topic: str | None = None, pose_topic: str | None = None,
-                  topic_config: TopicConfig | None = None) -> TopicSelection:
+def select_topics(
+    topics: dict[str, tuple[str, int]],
+    *,
+    joint_topic: str | None = None,
+    odom_topic: str | None = None,
+    pose_topic: str | None = None,
+    topic_config: TopicConfig | None = None,
+) -> TopicSelection:
     """
     Choose the input topics of a bag from flags, ``msg_config/topics.yaml`` and the types present.
 
@@ -183,6 +194,7 @@ def select_topics(topics: dict[str, tuple[str, int]], *, joint_topic: str | None
     BagEvalError
         When a needed topic is missing or ambiguous; the message lists the bag's topics
         and the flag to use.
+
     """
     cfg = topic_config or load_topic_config()
     notes: list[str] = []
@@ -190,35 +202,47 @@ def select_topics(topics: dict[str, tuple[str, int]], *, joint_topic: str | None
     def pick(kind: str, flag: str, requested: str | None, configured: str, msgtype: str) -> str:
         if requested:
             if requested not in topics:
-                raise BagEvalError(f"{flag} {requested} is not in the bag; it holds "
-                                   f"{_describe_topics(topics)}")
+                raise BagEvalError(
+                    f'{flag} {requested} is not in the bag; it holds {_describe_topics(topics)}'
+                )
             if topics[requested][0] != msgtype:
-                raise BagEvalError(f"{requested} is {topics[requested][0]}, not {msgtype}; "
-                                   f"pass {flag} with a {msgtype} topic")
+                raise BagEvalError(
+                    f'{requested} is {topics[requested][0]}, not {msgtype}; '
+                    f'pass {flag} with a {msgtype} topic'
+                )
             return requested
         if configured in topics and topics[configured][0] == msgtype:
             return configured
         candidates = sorted(name for name, (t, _) in topics.items() if t == msgtype)
         if len(candidates) == 1:
-            notes.append(f"{kind}: using {candidates[0]} ({msgtype}); {configured} is not in the bag")
+            notes.append(
+                f'{kind}: using {candidates[0]} ({msgtype}); {configured} is not in the bag'
+            )
             return candidates[0]
         if not candidates:
-            raise BagEvalError(f"no {msgtype} topic ({kind}) in the bag; it holds "
-                               f"{_describe_topics(topics)}; pass {flag} TOPIC to name one")
-        raise BagEvalError(f"several {msgtype} topics in the bag ({', '.join(candidates)}); "
-                           f"pass {flag} to choose one")
+            raise BagEvalError(
+                f'no {msgtype} topic ({kind}) in the bag; it holds '
+                f'{_describe_topics(topics)}; pass {flag} TOPIC to name one'
+            )
+        raise BagEvalError(
+            f'several {msgtype} topics in the bag ({", ".join(candidates)}); '
+            f'pass {flag} to choose one'
+        )
 
-    joint = pick("joint states", "--joint-topic", joint_topic, cfg.joint_states.topic,
-                 JOINT_STATE_TYPE)
-    odom = pick("odometry", "--odom-topic", odom_topic, cfg.odometry.topic, ODOMETRY_TYPE)
-    pose = ""
+    joint = pick(
+        'joint states', '--joint-topic', joint_topic, cfg.joint_states.topic, JOINT_STATE_TYPE
+    )
+    odom = pick('odometry', '--odom-topic', odom_topic, cfg.odometry.topic, ODOMETRY_TYPE)
+    pose = ''
     configured_pose = cfg.pose.topic
     if pose_topic or configured_pose:
-        pose = pick("pose", "--pose-topic", pose_topic, configured_pose, POSE_TYPE)
+        pose = pick('pose', '--pose-topic', pose_topic, configured_pose, POSE_TYPE)
     else:
         spare = sorted(name for name, (t, _) in topics.items() if t == POSE_TYPE)
         if spare:
-            notes.append(f"pose: {', '.join(spare)} ({POSE_TYPE}) not used; pass --pose-topic to use it")
+            notes.append(
+                f'pose: {", ".join(spare)} ({POSE_TYPE}) not used; pass --pose-topic to use it'
+            )
     return TopicSelection(joint, odom, pose, tuple(notes))
 
 
@@ -250,19 +274,24 @@ class BagInputs:
 # --- reading ---------------------------------------------------------------------------------
 def _check_bag_path(path: Path) -> None:
     if not path.exists():
-        raise BagEvalError(f"{path} does not exist")
+        raise BagEvalError(f'{path} does not exist')
     if path.is_file():
-        if path.suffix in (".mcap", ".db3") and (path.parent / "metadata.yaml").is_file():
-            raise BagEvalError(f"{path} is a file of a rosbag2; pass its folder {path.parent}")
-        raise BagEvalError(f"{path} is a file, not a rosbag2 folder (a folder with metadata.yaml "
-                           "and .mcap or .db3 files)")
-    if not (path / "metadata.yaml").is_file():
-        storage = sorted(p.name for p in path.iterdir() if p.suffix in (".mcap", ".db3"))
+        if path.suffix in ('.mcap', '.db3') and (path.parent / 'metadata.yaml').is_file():
+            raise BagEvalError(f'{path} is a file of a rosbag2; pass its folder {path.parent}')
+        raise BagEvalError(
+            f'{path} is a file, not a rosbag2 folder (a folder with metadata.yaml '
+            'and .mcap or .db3 files)'
+        )
+    if not (path / 'metadata.yaml').is_file():
+        storage = sorted(p.name for p in path.iterdir() if p.suffix in ('.mcap', '.db3'))
         if storage:
-            raise BagEvalError(f"{path} has {', '.join(storage)} but no metadata.yaml; "
-                               f"recreate it with `ros2 bag reindex {path}`")
-        raise BagEvalError(f"{path} is not a rosbag2 folder: no metadata.yaml and no .mcap or .db3 "
-                           "files")
+            raise BagEvalError(
+                f'{path} has {", ".join(storage)} but no metadata.yaml; '
+                f'recreate it with `ros2 bag reindex {path}`'
+            )
+        raise BagEvalError(
+            f'{path} is not a rosbag2 folder: no metadata.yaml and no .mcap or .db3 files'
+        )
 
 
 def _topic_counts(reader: AnyReader) -> dict[str, tuple[str, int]]:
@@ -282,14 +311,21 @@ def _deserializer(reader: AnyReader, fallback: Typestore) -> Callable[[bytes, st
             return reader.typestore.deserialize_cdr(raw, msgtype)
         if msgtype in fallback.types:
             return fallback.deserialize_cdr(raw, msgtype)
-        raise BagEvalError(f"cannot decode {topic}: the bag has no definition of {msgtype} and it "
-                           "is not a standard ROS 2 Jazzy message")
+        raise BagEvalError(
+            f'cannot decode {topic}: the bag has no definition of {msgtype} and it '
+            'is not a standard ROS 2 Jazzy message'
+        )
 
     return decode
 
 
-def read_inputs(path: str | Path, *, joint_topic: str | None = None, odom_topic: str | None = None,
-                pose_topic: str | None = None) -> BagInputs:
+def read_inputs(
+    path: str | Path,
+    *,
+    joint_topic: str | None = None,
+    odom_topic: str | None = None,
+    pose_topic: str | None = None,
+) -> BagInputs:
     """
     Read the input messages of a rosbag2 bag (MCAP or sqlite3).
 
@@ -309,6 +345,7 @@ def read_inputs(path: str | Path, *, joint_topic: str | None = None, odom_topic:
     BagEvalError
         For a path that is not a bag, an empty, truncated or undecodable bag, or one
         without the needed topics; one line that says what the bag contains.
+
     """
     path = Path(path)
     _check_bag_path(path)
@@ -318,56 +355,79 @@ def read_inputs(path: str | Path, *, joint_topic: str | None = None, odom_topic:
         reader = AnyReader([path], default_typestore=fallback)
         reader.open()
     except Exception as err:  # noqa: BLE001 - any failure of a foreign file becomes one line
-        detail = " ".join(str(err).split()) or type(err).__name__
-        raise BagEvalError(f"{path} cannot be opened as a rosbag2, it is truncated or corrupt "
-                           f"({detail}); its metadata names {_metadata_topics(_metadata_or_none(path))}") from err
+        detail = ' '.join(str(err).split()) or type(err).__name__
+        raise BagEvalError(
+            f'{path} cannot be opened as a rosbag2, it is truncated or corrupt '
+            f'({detail}); its metadata names {_metadata_topics(_metadata_or_none(path))}'
+        ) from err
     try:
         return _read_open(reader, path, fallback, joint_topic, odom_topic, pose_topic)
     finally:
         reader.close()
 
 
-def _read_open(reader: AnyReader, path: Path, fallback: Typestore, joint_topic: str | None,
-               odom_topic: str | None, pose_topic: str | None) -> BagInputs:
+def _read_open(
+    reader: AnyReader,
+    path: Path,
+    fallback: Typestore,
+    joint_topic: str | None,
+    odom_topic: str | None,
+    pose_topic: str | None,
+) -> BagInputs:
     topics = _topic_counts(reader)
     storage = _storage_of(path)
     if not topics:
-        raise BagEvalError(f"{path} is an empty bag ({storage}): it has no topics")
+        raise BagEvalError(f'{path} is an empty bag ({storage}): it has no topics')
     if sum(count for _, count in topics.values()) == 0:
-        raise BagEvalError(f"{path} is an empty bag ({storage}): {_describe_topics(topics)}")
-    selection = select_topics(topics, joint_topic=joint_topic, odom_topic=odom_topic,
-                              pose_topic=pose_topic)
-    kinds = {selection.joint_topic: "joint", selection.odom_topic: "odom"}
+        raise BagEvalError(f'{path} is an empty bag ({storage}): {_describe_topics(topics)}')
+    selection = select_topics(
+        topics, joint_topic=joint_topic, odom_topic=odom_topic, pose_topic=pose_topic
+    )
+    kinds = {selection.joint_topic: 'joint', selection.odom_topic: 'odom'}
     if selection.pose_topic:
-        kinds[selection.pose_topic] = "pose"
+        kinds[selection.pose_topic] = 'pose'
     for topic in kinds:
         if topics[topic][1] == 0:
-            raise BagEvalError(f"{topic} has no messages; the bag holds {_describe_topics(topics)}")
+            raise BagEvalError(
+                f'{topic} has no messages; the bag holds {_describe_topics(topics)}'
+            )
     decode = _deserializer(reader, fallback)
     connections = [c for c in reader.connections if c.topic in kinds]
     messages: list[InputMessage] = []
     try:
         for conn, log_ns, raw in reader.messages(connections=connections):
             msg = decode(raw, conn.msgtype, conn.topic)
-            messages.append(InputMessage(int(log_ns), kinds[conn.topic],
-                                         stamp_to_s(msg.header.stamp), msg))
+            messages.append(
+                InputMessage(int(log_ns), kinds[conn.topic], stamp_to_s(msg.header.stamp), msg)
+            )
     except BagEvalError:
         raise
     except Exception as err:  # noqa: BLE001 - a truncated or corrupt file becomes one line
-        detail = " ".join(str(err).split()) or type(err).__name__
-        raise BagEvalError(f"{path} is truncated or corrupt after {len(messages)} input messages "
-                           f"({detail}); it holds {_describe_topics(topics)}") from err
+        detail = ' '.join(str(err).split()) or type(err).__name__
+        raise BagEvalError(
+            f'{path} is truncated or corrupt after {len(messages)} input messages '
+            f'({detail}); it holds {_describe_topics(topics)}'
+        ) from err
     if not messages:
-        raise BagEvalError(f"{path} has no readable input messages; it holds {_describe_topics(topics)}")
-    inputs = BagInputs(messages, selection, topics, storage, messages[0].log_time_ns,
-                       messages[-1].log_time_ns, notes=list(selection.notes))
+        raise BagEvalError(
+            f'{path} has no readable input messages; it holds {_describe_topics(topics)}'
+        )
+    inputs = BagInputs(
+        messages,
+        selection,
+        topics,
+        storage,
+        messages[0].log_time_ns,
+        messages[-1].log_time_ns,
+        notes=list(selection.notes),
+    )
     _check_stamp_base(inputs)
     return inputs
 
 
 def _storage_of(path: Path) -> str:
     meta = _metadata_or_none(path)
-    return (meta.storage if meta is not None else "") or "unknown storage"
+    return (meta.storage if meta is not None else '') or 'unknown storage'
 
 
 def _check_stamp_base(inputs: BagInputs) -> None:
@@ -378,14 +438,17 @@ def _check_stamp_base(inputs: BagInputs) -> None:
         inputs.stamps_from_receive_time = True
         inputs.notes.append(
             f"header stamps are {offset:.3f} s {'behind' if offset > 0 else 'ahead of'} the bag's "
-            "receive times (another clock); stamps taken from the receive times"
+            'receive times (another clock); stamps taken from the receive times'
         )
-        inputs.messages = [InputMessage(m.log_time_ns, m.kind, m.log_time_ns * 1e-9, m.msg)
-                           for m in inputs.messages]
+        inputs.messages = [
+            InputMessage(m.log_time_ns, m.kind, m.log_time_ns * 1e-9, m.msg)
+            for m in inputs.messages
+        ]
 
 
-def iter_messages(path: str | Path,
-                  topics: Sequence[str] | None = None) -> Iterator[tuple[str, str, int, bytes]]:
+def iter_messages(
+    path: str | Path, topics: Sequence[str] | None = None
+) -> Iterator[tuple[str, str, int, bytes]]:
     """
     Every raw message of a bag in receive order: ``(topic, msgtype, log_time_ns, cdr_bytes)``.
 
@@ -407,7 +470,7 @@ def bag_topics(path: str | Path) -> dict[str, tuple[str, int]]:
         with AnyReader([path], default_typestore=jazzy_typestore()) as reader:
             return _topic_counts(reader)
     except Exception as err:  # noqa: BLE001 - any failure of a foreign file becomes one line
-        raise BagEvalError(f"{path} cannot be opened as a rosbag2 ({err})") from err
+        raise BagEvalError(f'{path} cannot be opened as a rosbag2 ({err})') from err
 
 
 def read_output_bag(path: str | Path) -> dict[str, list[tuple[int, Any]]]:
@@ -415,5 +478,7 @@ def read_output_bag(path: str | Path) -> dict[str, list[tuple[int, Any]]]:
     out: dict[str, list[tuple[int, Any]]] = {}
     with AnyReader([Path(path)], default_typestore=jazzy_typestore()) as reader:
         for conn, log_ns, raw in reader.messages():
-            out.setdefault(conn.topic, []).append((int(log_ns), reader.deserialize(raw, conn.msgtype)))
+            out.setdefault(conn.topic, []).append(
+                (int(log_ns), reader.deserialize(raw, conn.msgtype))
+            )
     return out

@@ -5,12 +5,11 @@ from __future__ import annotations
 from types import SimpleNamespace
 
 import numpy as np
-from rosbags.typesys import Stores, get_typestore
+from rosbags.typesys import get_typestore, Stores
 from rosbags.typesys.store import Typestore
-
 from terrain_soil.bridge.messages import MessageTypes
 
-__all__ = ["jazzy_typestore", "message_types"]
+__all__ = ['jazzy_typestore', 'message_types']
 
 
 def jazzy_typestore() -> Typestore:
@@ -22,26 +21,26 @@ def message_types(typestore: Typestore) -> MessageTypes:
     """The :data:`~terrain_soil.bridge.messages.MessageTypes` namespace of a rosbags typestore."""
     t = typestore.types
     return SimpleNamespace(
-        Header=t["std_msgs/msg/Header"],
-        Time=t["builtin_interfaces/msg/Time"],
-        Vector3=t["geometry_msgs/msg/Vector3"],
-        Wrench=t["geometry_msgs/msg/Wrench"],
-        WrenchStamped=t["geometry_msgs/msg/WrenchStamped"],
-        Float64MultiArray=t["std_msgs/msg/Float64MultiArray"],
-        MultiArrayLayout=t["std_msgs/msg/MultiArrayLayout"],
-        MultiArrayDimension=t["std_msgs/msg/MultiArrayDimension"],
-        PointCloud2=t["sensor_msgs/msg/PointCloud2"],
-        PointField=t["sensor_msgs/msg/PointField"],
-        String=t["std_msgs/msg/String"],
-        JointState=t["sensor_msgs/msg/JointState"],
-        Odometry=t["nav_msgs/msg/Odometry"],
-        Pose=t["geometry_msgs/msg/Pose"],
-        Point=t["geometry_msgs/msg/Point"],
-        Quaternion=t["geometry_msgs/msg/Quaternion"],
-        PoseWithCovariance=t["geometry_msgs/msg/PoseWithCovariance"],
-        Twist=t["geometry_msgs/msg/Twist"],
-        TwistWithCovariance=t["geometry_msgs/msg/TwistWithCovariance"],
-        PoseStamped=t["geometry_msgs/msg/PoseStamped"],
-        Clock=t["rosgraph_msgs/msg/Clock"],
+        Header=t['std_msgs/msg/Header'],
+        Time=t['builtin_interfaces/msg/Time'],
+        Vector3=t['geometry_msgs/msg/Vector3'],
+        Wrench=t['geometry_msgs/msg/Wrench'],
+        WrenchStamped=t['geometry_msgs/msg/WrenchStamped'],
+        Float64MultiArray=t['std_msgs/msg/Float64MultiArray'],
+        MultiArrayLayout=t['std_msgs/msg/MultiArrayLayout'],
+        MultiArrayDimension=t['std_msgs/msg/MultiArrayDimension'],
+        PointCloud2=t['sensor_msgs/msg/PointCloud2'],
+        PointField=t['sensor_msgs/msg/PointField'],
+        String=t['std_msgs/msg/String'],
+        JointState=t['sensor_msgs/msg/JointState'],
+        Odometry=t['nav_msgs/msg/Odometry'],
+        Pose=t['geometry_msgs/msg/Pose'],
+        Point=t['geometry_msgs/msg/Point'],
+        Quaternion=t['geometry_msgs/msg/Quaternion'],
+        PoseWithCovariance=t['geometry_msgs/msg/PoseWithCovariance'],
+        Twist=t['geometry_msgs/msg/Twist'],
+        TwistWithCovariance=t['geometry_msgs/msg/TwistWithCovariance'],
+        PoseStamped=t['geometry_msgs/msg/PoseStamped'],
+        Clock=t['rosgraph_msgs/msg/Clock'],
         uint8_sequence=np.asarray,
     )

@@ -9,41 +9,46 @@ another core; :func:`write_input_bag` writes a scenario as a simulator would rec
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Sequence
 import math
 import multiprocessing
+from pathlib import Path
 import shutil
 import signal
-from collections.abc import Iterable, Sequence
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys.store import Typestore
-
 from terrain_soil.bag.errors import BagEvalError
 from terrain_soil.bag.reader import JOINT_STATE_TYPE, ODOMETRY_TYPE, POSE_TYPE
 from terrain_soil.bag.typestore import jazzy_typestore, message_types
 from terrain_soil.bridge.messages import (
-    layout_yaml, s_to_stamp, vehicle_totals_msg, wheel_snapshot_msg, wheel_wrench_msg,
+    layout_yaml,
+    s_to_stamp,
+    vehicle_totals_msg,
+    wheel_snapshot_msg,
+    wheel_wrench_msg,
 )
-from terrain_soil.bridge.topics import TopicConfig, load_topic_config
+from terrain_soil.bridge.topics import load_topic_config, TopicConfig
 from terrain_soil.core.params import TerrainParams
-from terrain_soil.core.results import VEHICLE_FIELDS, WHEEL_FIELDS, StepResult
+from terrain_soil.core.results import StepResult, VEHICLE_FIELDS, WHEEL_FIELDS
 
-__all__ = ["OUTPUT_BAG_NAME", "BackgroundBagWriter", "OutputBagWriter", "write_input_bag"]
+__all__ = ['OUTPUT_BAG_NAME', 'BackgroundBagWriter', 'OutputBagWriter', 'write_input_bag']
 
 #: Folder of the output bag inside an output folder.
-OUTPUT_BAG_NAME = "outputs"
+OUTPUT_BAG_NAME = 'outputs'
 
 
 def _fresh_bag_path(path: Path) -> Path:
     """An output bag folder ready for the rosbags Writer (a previous one of ours is removed)."""
     if path.exists():
-        if not (path / "metadata.yaml").is_file():
-            raise BagEvalError(f"{path} exists and is not a bag this tool wrote; remove it or choose "
-                               "another --out")
+        if not (path / 'metadata.yaml').is_file():
+            raise BagEvalError(
+                f'{path} exists and is not a bag this tool wrote; remove it or choose '
+                'another --out'
+            )
         shutil.rmtree(path)
     return path
 
@@ -62,10 +67,17 @@ class OutputBagWriter:
         Message definitions; ROS 2 Jazzy's when omitted.
     topic_config : TopicConfig, optional
         Topic names, types and frames; ``msg_config/topics.yaml`` when omitted.
+
     """
 
-    def __init__(self, path: str | Path, params: TerrainParams, *, typestore: Typestore | None = None,
-                 topic_config: TopicConfig | None = None) -> None:
+    def __init__(
+        self,
+        path: str | Path,
+        params: TerrainParams,
+        *,
+        typestore: Typestore | None = None,
+        topic_config: TopicConfig | None = None,
+    ) -> None:
         self.path = _fresh_bag_path(Path(path))
         self.typestore = typestore or jazzy_typestore()
         self.types = message_types(self.typestore)
@@ -78,13 +90,18 @@ class OutputBagWriter:
         self._writer.open()
         self._conns: dict[str, Any] = {}
         self.wrench_topics = [cfg.wheel_wrench.name(wheel=w) for w in self.wheel_names]
-        self.topics = {spec.key: (spec.topic, spec.type) for spec in (
-            cfg.layout, cfg.wheel_snapshot, cfg.vehicle_totals, cfg.soil_map)}
+        self.topics = {
+            spec.key: (spec.topic, spec.type)
+            for spec in (cfg.layout, cfg.wheel_snapshot, cfg.vehicle_totals, cfg.soil_map)
+        }
         for key, (topic, msgtype) in self.topics.items():
-            self._conns[topic] = self._writer.add_connection(topic, msgtype, typestore=self.typestore)
+            self._conns[topic] = self._writer.add_connection(
+                topic, msgtype, typestore=self.typestore
+            )
         for topic in self.wrench_topics:
-            self._conns[topic] = self._writer.add_connection(topic, cfg.wheel_wrench.type,
-                                                             typestore=self.typestore)
+            self._conns[topic] = self._writer.add_connection(
+                topic, cfg.wheel_wrench.type, typestore=self.typestore
+            )
         self._msgtypes = {topic: conn.msgtype for topic, conn in self._conns.items()}
 
     def write_raw(self, topic: str, time_ns: int, data: bytes) -> None:
@@ -98,28 +115,51 @@ class OutputBagWriter:
     def write_layout(self, time_ns: int) -> None:
         """The layout description (YAML text) of the snapshot and totals topics."""
         text = layout_yaml(self.wheel_names, self._topic_config)
-        self.write_msg(self.topics["layout"][0], time_ns, self.types.String(data=text))
+        self.write_msg(self.topics['layout'][0], time_ns, self.types.String(data=text))
 
-    def write_step(self, time_ns: int, result: StepResult, *, wrench_wheels: Iterable[int]) -> None:
+    def write_step(
+        self, time_ns: int, result: StepResult, *, wrench_wheels: Iterable[int]
+    ) -> None:
         """The snapshot and totals of one step, and the wrenches of ``wrench_wheels``."""
-        self.write_rows(time_ns, result.time_s, result.wheel_table(), result.vehicle_row(),
-                        wrench_wheels=wrench_wheels)
+        self.write_rows(
+            time_ns,
+            result.time_s,
+            result.wheel_table(),
+            result.vehicle_row(),
+            wrench_wheels=wrench_wheels,
+        )
 
-    def write_rows(self, time_ns: int, model_time_s: float, table: NDArray, vehicle_row: NDArray, *,
-                   wrench_wheels: Iterable[int]) -> None:
+    def write_rows(
+        self,
+        time_ns: int,
+        model_time_s: float,
+        table: NDArray,
+        vehicle_row: NDArray,
+        *,
+        wrench_wheels: Iterable[int],
+    ) -> None:
         """:meth:`write_step` from a step's wheel table and vehicle row."""
         stamp_s = time_ns * 1e-9
         for k in wrench_wheels:
-            self.write_msg(self.wrench_topics[k], time_ns, wheel_wrench_msg(
-                self.types, table, k, stamp_s, self.wheel_frames[k]))
-        self.write_msg(self.topics["wheel_snapshot"][0], time_ns,
-                       wheel_snapshot_msg(self.types, model_time_s, self.wheel_names, table))
-        self.write_msg(self.topics["vehicle_totals"][0], time_ns,
-                       vehicle_totals_msg(self.types, model_time_s, vehicle_row))
+            self.write_msg(
+                self.wrench_topics[k],
+                time_ns,
+                wheel_wrench_msg(self.types, table, k, stamp_s, self.wheel_frames[k]),
+            )
+        self.write_msg(
+            self.topics['wheel_snapshot'][0],
+            time_ns,
+            wheel_snapshot_msg(self.types, model_time_s, self.wheel_names, table),
+        )
+        self.write_msg(
+            self.topics['vehicle_totals'][0],
+            time_ns,
+            vehicle_totals_msg(self.types, model_time_s, vehicle_row),
+        )
 
     def write_map(self, time_ns: int, msg: Any) -> None:
         """A soil-map PointCloud2 (from :class:`~terrain_soil.bridge.soil_map.SoilMapJob`)."""
-        self.write_msg(self.topics["soil_map"][0], time_ns, msg)
+        self.write_msg(self.topics['soil_map'][0], time_ns, msg)
 
     def close(self) -> None:
         """Finish the bag (index and metadata.yaml)."""
@@ -161,10 +201,14 @@ class BackgroundBagWriter:
         self._vehicle = np.zeros((batch_steps, len(VEHICLE_FIELDS)))
         self._pending = 0
         # fork: the child starts at once with the imported modules and the typestore.
-        ctx = multiprocessing.get_context("fork")
+        ctx = multiprocessing.get_context('fork')
         self._conn, child_conn = ctx.Pipe()
-        self._process = ctx.Process(target=_bag_writer_child, name="terrain-soil-bag-writer",
-                                    args=(child_conn, self.path, params, self.typestore), daemon=True)
+        self._process = ctx.Process(
+            target=_bag_writer_child,
+            name='terrain-soil-bag-writer',
+            args=(child_conn, self.path, params, self.typestore),
+            daemon=True,
+        )
         self._process.start()
         child_conn.close()
 
@@ -173,36 +217,58 @@ class BackgroundBagWriter:
         try:
             reply = self._conn.recv()
         except (EOFError, OSError):
-            reply = ("error", f"the writer process ended (exit code {self._process.exitcode})")
+            reply = ('error', f'the writer process ended (exit code {self._process.exitcode})')
         if reply[0] != word:
             self._stop()
-            raise BagEvalError(f"writing the output bag {self.path} failed: {reply[1]}")
+            raise BagEvalError(f'writing the output bag {self.path} failed: {reply[1]}')
 
     def _send(self, item: tuple[Any, ...]) -> None:
         try:
             self._conn.send(item)
         except (BrokenPipeError, OSError):
             # The child stopped on an error: its reason is waiting in the pipe.
-            self._expect("closed")
+            self._expect('closed')
 
     def _flush(self) -> None:
         k = self._pending
         if k:
-            self._send(("steps", self._time_ns[:k].copy(), self._model_time_s[:k].copy(),
-                        self._tables[:k].copy(), self._vehicle[:k].copy(), self._wrench_mask[:k].copy()))
+            self._send(
+                (
+                    'steps',
+                    self._time_ns[:k].copy(),
+                    self._model_time_s[:k].copy(),
+                    self._tables[:k].copy(),
+                    self._vehicle[:k].copy(),
+                    self._wrench_mask[:k].copy(),
+                )
+            )
             self._pending = 0
 
     def write_layout(self, time_ns: int) -> None:
         """See :meth:`OutputBagWriter.write_layout`."""
-        self._send(("layout", int(time_ns)))
+        self._send(('layout', int(time_ns)))
 
-    def write_step(self, time_ns: int, result: StepResult, *, wrench_wheels: Iterable[int]) -> None:
+    def write_step(
+        self, time_ns: int, result: StepResult, *, wrench_wheels: Iterable[int]
+    ) -> None:
         """See :meth:`OutputBagWriter.write_step`; batched."""
-        self.write_rows(time_ns, result.time_s, result.wheel_table(), result.vehicle_row(),
-                        wrench_wheels=wrench_wheels)
+        self.write_rows(
+            time_ns,
+            result.time_s,
+            result.wheel_table(),
+            result.vehicle_row(),
+            wrench_wheels=wrench_wheels,
+        )
 
-    def write_rows(self, time_ns: int, model_time_s: float, table: NDArray, vehicle_row: NDArray, *,
-                   wrench_wheels: Iterable[int]) -> None:
+    def write_rows(
+        self,
+        time_ns: int,
+        model_time_s: float,
+        table: NDArray,
+        vehicle_row: NDArray,
+        *,
+        wrench_wheels: Iterable[int],
+    ) -> None:
         """See :meth:`OutputBagWriter.write_rows`; batched."""
         k = self._pending
         self._time_ns[k] = time_ns
@@ -218,20 +284,26 @@ class BackgroundBagWriter:
     def write_map(self, time_ns: int, msg: Any) -> None:
         """See :meth:`OutputBagWriter.write_map`; serialized here, written in order."""
         self._flush()
-        self._send(("raw", self._map_topic, int(time_ns),
-                    bytes(self.typestore.serialize_cdr(msg, "sensor_msgs/msg/PointCloud2"))))
+        self._send(
+            (
+                'raw',
+                self._map_topic,
+                int(time_ns),
+                bytes(self.typestore.serialize_cdr(msg, 'sensor_msgs/msg/PointCloud2')),
+            )
+        )
 
     def close(self) -> None:
         """Write what is pending, finish the bag and wait for the child."""
         self._flush()
-        self._send(("close",))
-        self._expect("closed")
+        self._send(('close',))
+        self._expect('closed')
         self._stop()
 
     def abort(self) -> None:
         """Drop the bag after an error (or an interrupt)."""
         try:
-            self._conn.send(("abort",))
+            self._conn.send(('abort',))
         except (BrokenPipeError, OSError):
             pass
         self._stop()
@@ -251,23 +323,25 @@ def _bag_writer_child(conn: Any, path: Path, params: TerrainParams, typestore: T
     try:
         writer = OutputBagWriter(path, params, typestore=typestore)
     except Exception as err:  # noqa: BLE001 - reported to the parent in one line
-        conn.send(("error", f"{type(err).__name__}: {err}"))
+        conn.send(('error', f'{type(err).__name__}: {err}'))
         return
     try:
         while True:
             item = conn.recv()
             kind = item[0]
-            if kind == "steps":
+            if kind == 'steps':
                 for t_ns, model_t, table, vehicle, mask in zip(*item[1:]):
                     wheels = np.flatnonzero(mask).tolist()
-                    writer.write_rows(int(t_ns), float(model_t), table, vehicle, wrench_wheels=wheels)
-            elif kind == "raw":
+                    writer.write_rows(
+                        int(t_ns), float(model_t), table, vehicle, wrench_wheels=wheels
+                    )
+            elif kind == 'raw':
                 writer.write_raw(item[1], item[2], item[3])
-            elif kind == "layout":
+            elif kind == 'layout':
                 writer.write_layout(item[1])
-            elif kind == "close":
+            elif kind == 'close':
                 writer.close()
-                conn.send(("closed",))
+                conn.send(('closed',))
                 return
             else:
                 writer.abort()
@@ -277,16 +351,25 @@ def _bag_writer_child(conn: Any, path: Path, params: TerrainParams, typestore: T
     except Exception as err:  # noqa: BLE001 - reported to the parent in one line
         writer.abort()
         try:
-            conn.send(("error", f"{type(err).__name__}: {err}"))
+            conn.send(('error', f'{type(err).__name__}: {err}'))
         except OSError:
             pass
 
 
-def write_input_bag(path: str | Path, samples: Iterable[Any], params: TerrainParams, *,
-                    storage: str = "mcap", joint_topic: str = "/joint_states",
-                    odom_topic: str | None = "/odom", odom_pose: str = "full",
-                    pose_topic: str = "", pose_origin_xy_m: tuple[float, float] = (0.0, 0.0),
-                    extra_joint_names: Sequence[str] = (), typestore: Typestore | None = None) -> Path:
+def write_input_bag(
+    path: str | Path,
+    samples: Iterable[Any],
+    params: TerrainParams,
+    *,
+    storage: str = 'mcap',
+    joint_topic: str = '/joint_states',
+    odom_topic: str | None = '/odom',
+    odom_pose: str = 'full',
+    pose_topic: str = '',
+    pose_origin_xy_m: tuple[float, float] = (0.0, 0.0),
+    extra_joint_names: Sequence[str] = (),
+    typestore: Typestore | None = None,
+) -> Path:
     """
     Write a drive (scenario samples) as the input bag a simulator would record.
 
@@ -319,20 +402,23 @@ def write_input_bag(path: str | Path, samples: Iterable[Any], params: TerrainPar
     Returns
     -------
     Path
+
     """
-    plugins = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}
+    plugins = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
     if storage not in plugins:
-        raise BagEvalError(f"storage must be mcap or sqlite3, got {storage!r}")
-    if odom_pose not in ("full", "zero", "frozen"):
-        raise BagEvalError(f"odom_pose must be full, zero or frozen, got {odom_pose!r}")
+        raise BagEvalError(f'storage must be mcap or sqlite3, got {storage!r}')
+    if odom_pose not in ('full', 'zero', 'frozen'):
+        raise BagEvalError(f'odom_pose must be full, zero or frozen, got {odom_pose!r}')
     path = Path(path)
     ts = typestore or jazzy_typestore()
     T = ts.types
-    joints = list(extra_joint_names) + list(params["vehicle.spin_joint_names"])
+    joints = list(extra_joint_names) + list(params['vehicle.spin_joint_names'])
     n_extra = len(extra_joint_names)
     with Writer(path, version=9, storage_plugin=plugins[storage]) as writer:
         c_joint = writer.add_connection(joint_topic, JOINT_STATE_TYPE, typestore=ts)
-        c_odom = writer.add_connection(odom_topic, ODOMETRY_TYPE, typestore=ts) if odom_topic else None
+        c_odom = (
+            writer.add_connection(odom_topic, ODOMETRY_TYPE, typestore=ts) if odom_topic else None
+        )
         c_pose = writer.add_connection(pose_topic, POSE_TYPE, typestore=ts) if pose_topic else None
         frozen: tuple[float, float, float] | None = None
         for s in samples:
@@ -340,42 +426,56 @@ def write_input_bag(path: str | Path, samples: Iterable[Any], params: TerrainPar
             t_ns = sec * 1_000_000_000 + nsec
 
             def header(frame: str) -> Any:
-                return T["std_msgs/msg/Header"](
-                    stamp=T["builtin_interfaces/msg/Time"](sec=sec, nanosec=nsec), frame_id=frame)
+                return T['std_msgs/msg/Header'](
+                    stamp=T['builtin_interfaces/msg/Time'](sec=sec, nanosec=nsec), frame_id=frame
+                )
 
             def pose_msg(x: float, y: float, yaw: float) -> Any:
-                return T["geometry_msgs/msg/Pose"](
-                    position=T["geometry_msgs/msg/Point"](x=x, y=y, z=0.0),
-                    orientation=T["geometry_msgs/msg/Quaternion"](
-                        x=0.0, y=0.0, z=math.sin(0.5 * yaw), w=math.cos(0.5 * yaw)))
+                return T['geometry_msgs/msg/Pose'](
+                    position=T['geometry_msgs/msg/Point'](x=x, y=y, z=0.0),
+                    orientation=T['geometry_msgs/msg/Quaternion'](
+                        x=0.0, y=0.0, z=math.sin(0.5 * yaw), w=math.cos(0.5 * yaw)
+                    ),
+                )
 
             js = T[JOINT_STATE_TYPE](
-                header=header("base_link"), name=joints,
+                header=header('base_link'),
+                name=joints,
                 position=np.concatenate((np.zeros(n_extra), s.wheel_angle_rad)),
                 velocity=np.concatenate((np.zeros(n_extra), s.spin_rad_s)),
-                effort=np.zeros(0))
+                effort=np.zeros(0),
+            )
             writer.write(c_joint, t_ns, ts.serialize_cdr(js, JOINT_STATE_TYPE))
             if c_pose is not None:
-                ps = T[POSE_TYPE](header=header("utm"), pose=pose_msg(
-                    s.x_m + pose_origin_xy_m[0], s.y_m + pose_origin_xy_m[1], s.yaw_rad))
+                ps = T[POSE_TYPE](
+                    header=header('utm'),
+                    pose=pose_msg(
+                        s.x_m + pose_origin_xy_m[0], s.y_m + pose_origin_xy_m[1], s.yaw_rad
+                    ),
+                )
                 writer.write(c_pose, t_ns, ts.serialize_cdr(ps, POSE_TYPE))
             if c_odom is not None:
-                if odom_pose == "zero":
+                if odom_pose == 'zero':
                     pose = (0.0, 0.0, 0.0)
-                elif odom_pose == "frozen":
+                elif odom_pose == 'frozen':
                     frozen = frozen or (s.x_m, s.y_m, s.yaw_rad)
                     pose = frozen
                 else:
                     pose = (s.x_m, s.y_m, s.yaw_rad)
-                vec = T["geometry_msgs/msg/Vector3"]
+                vec = T['geometry_msgs/msg/Vector3']
                 odom = T[ODOMETRY_TYPE](
-                    header=header("odom"), child_frame_id="base_link",
-                    pose=T["geometry_msgs/msg/PoseWithCovariance"](pose=pose_msg(*pose),
-                                                                   covariance=np.zeros(36)),
-                    twist=T["geometry_msgs/msg/TwistWithCovariance"](
-                        twist=T["geometry_msgs/msg/Twist"](
+                    header=header('odom'),
+                    child_frame_id='base_link',
+                    pose=T['geometry_msgs/msg/PoseWithCovariance'](
+                        pose=pose_msg(*pose), covariance=np.zeros(36)
+                    ),
+                    twist=T['geometry_msgs/msg/TwistWithCovariance'](
+                        twist=T['geometry_msgs/msg/Twist'](
                             linear=vec(x=s.vx_m_s, y=0.0, z=0.0),
-                            angular=vec(x=0.0, y=0.0, z=s.yaw_rate_rad_s)),
-                        covariance=np.zeros(36)))
+                            angular=vec(x=0.0, y=0.0, z=s.yaw_rate_rad_s),
+                        ),
+                        covariance=np.zeros(36),
+                    ),
+                )
                 writer.write(c_odom, t_ns, ts.serialize_cdr(odom, ODOMETRY_TYPE))
     return path

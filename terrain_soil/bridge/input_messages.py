@@ -14,16 +14,21 @@ typestore's) and every field is passed by keyword. The namespace needs
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
+import math
 from typing import Any
 
 import numpy as np
-
 from terrain_soil.bridge.messages import MessageTypes, s_to_stamp
 
-__all__ = ['clock_msg', 'joint_state_msg', 'odometry_msg', 'pose_msg', 'pose_stamped_msg',
-           'sample_input_msgs']
+__all__ = [
+    'clock_msg',
+    'joint_state_msg',
+    'odometry_msg',
+    'pose_msg',
+    'pose_stamped_msg',
+    'sample_input_msgs',
+]
 
 #: Frame of the vehicle body in the input messages.
 BASE_FRAME = 'base_link'
@@ -43,9 +48,15 @@ def clock_msg(types: MessageTypes, stamp_s: float) -> Any:
     return types.Clock(clock=_time(types, stamp_s))
 
 
-def joint_state_msg(types: MessageTypes, stamp_s: float, names: Sequence[str],
-                    position_rad: Any, velocity_rad_s: Any, *,
-                    frame_id: str = BASE_FRAME) -> Any:
+def joint_state_msg(
+    types: MessageTypes,
+    stamp_s: float,
+    names: Sequence[str],
+    position_rad: Any,
+    velocity_rad_s: Any,
+    *,
+    frame_id: str = BASE_FRAME,
+) -> Any:
     """
     ``sensor_msgs/JointState`` with positions and velocities (no efforts).
 
@@ -68,23 +79,33 @@ def joint_state_msg(types: MessageTypes, stamp_s: float, names: Sequence[str],
 
     """
     return types.JointState(
-        header=_header(types, stamp_s, frame_id), name=list(names),
+        header=_header(types, stamp_s, frame_id),
+        name=list(names),
         position=np.asarray(position_rad, dtype=np.float64),
         velocity=np.asarray(velocity_rad_s, dtype=np.float64),
-        effort=np.zeros(0))
+        effort=np.zeros(0),
+    )
 
 
 def pose_msg(types: MessageTypes, x_m: float, y_m: float, yaw_rad: float) -> Any:
     """``geometry_msgs/Pose`` on the ground plane: position (x, y, 0) and a yaw."""
     return types.Pose(
         position=types.Point(x=float(x_m), y=float(y_m), z=0.0),
-        orientation=types.Quaternion(x=0.0, y=0.0, z=math.sin(0.5 * yaw_rad),
-                                     w=math.cos(0.5 * yaw_rad)))
+        orientation=types.Quaternion(
+            x=0.0, y=0.0, z=math.sin(0.5 * yaw_rad), w=math.cos(0.5 * yaw_rad)
+        ),
+    )
 
 
-def odometry_msg(types: MessageTypes, stamp_s: float, pose: tuple[float, float, float] | None,
-                 twist: tuple[float, float, float], *, frame_id: str,
-                 child_frame_id: str = BASE_FRAME) -> Any:
+def odometry_msg(
+    types: MessageTypes,
+    stamp_s: float,
+    pose: tuple[float, float, float] | None,
+    twist: tuple[float, float, float],
+    *,
+    frame_id: str,
+    child_frame_id: str = BASE_FRAME,
+) -> Any:
     """
     ``nav_msgs/Odometry`` of a vehicle on the ground plane.
 
@@ -110,29 +131,43 @@ def odometry_msg(types: MessageTypes, stamp_s: float, pose: tuple[float, float, 
 
     """
     if pose is None:
-        body = types.Pose(position=types.Point(x=0.0, y=0.0, z=0.0),
-                          orientation=types.Quaternion(x=0.0, y=0.0, z=0.0, w=0.0))
+        body = types.Pose(
+            position=types.Point(x=0.0, y=0.0, z=0.0),
+            orientation=types.Quaternion(x=0.0, y=0.0, z=0.0, w=0.0),
+        )
     else:
         body = pose_msg(types, *pose)
     vx, vy, wz = twist
     return types.Odometry(
-        header=_header(types, stamp_s, frame_id), child_frame_id=child_frame_id,
+        header=_header(types, stamp_s, frame_id),
+        child_frame_id=child_frame_id,
         pose=types.PoseWithCovariance(pose=body, covariance=np.zeros(36)),
         twist=types.TwistWithCovariance(
-            twist=types.Twist(linear=types.Vector3(x=float(vx), y=float(vy), z=0.0),
-                              angular=types.Vector3(x=0.0, y=0.0, z=float(wz))),
-            covariance=np.zeros(36)))
+            twist=types.Twist(
+                linear=types.Vector3(x=float(vx), y=float(vy), z=0.0),
+                angular=types.Vector3(x=0.0, y=0.0, z=float(wz)),
+            ),
+            covariance=np.zeros(36),
+        ),
+    )
 
 
-def pose_stamped_msg(types: MessageTypes, stamp_s: float, pose: tuple[float, float, float],
-                     frame_id: str) -> Any:
+def pose_stamped_msg(
+    types: MessageTypes, stamp_s: float, pose: tuple[float, float, float], frame_id: str
+) -> Any:
     """``geometry_msgs/PoseStamped`` of (x [m], y [m], yaw [rad]) in ``frame_id``."""
     return types.PoseStamped(header=_header(types, stamp_s, frame_id), pose=pose_msg(types, *pose))
 
 
-def sample_input_msgs(types: MessageTypes, sample: Any, joint_names: Sequence[str], *,
-                      world_frame: str, odom_pose: tuple[float, float, float] | None = None,
-                      extra_joint_names: Sequence[str] = ()) -> tuple[Any, Any]:
+def sample_input_msgs(
+    types: MessageTypes,
+    sample: Any,
+    joint_names: Sequence[str],
+    *,
+    world_frame: str,
+    odom_pose: tuple[float, float, float] | None = None,
+    extra_joint_names: Sequence[str] = (),
+) -> tuple[Any, Any]:
     """
     (JointState, Odometry) of one drive sample, stamped at its time.
 
@@ -159,10 +194,18 @@ def sample_input_msgs(types: MessageTypes, sample: Any, joint_names: Sequence[st
     """
     n_extra = len(extra_joint_names)
     joints = joint_state_msg(
-        types, sample.time_s, list(extra_joint_names) + list(joint_names),
+        types,
+        sample.time_s,
+        list(extra_joint_names) + list(joint_names),
         np.concatenate((np.zeros(n_extra), sample.wheel_angle_rad)),
-        np.concatenate((np.zeros(n_extra), sample.spin_rad_s)))
+        np.concatenate((np.zeros(n_extra), sample.spin_rad_s)),
+    )
     pose = (sample.x_m, sample.y_m, sample.yaw_rad) if odom_pose is None else odom_pose
-    odom = odometry_msg(types, sample.time_s, pose,
-                        (sample.vx_m_s, 0.0, sample.yaw_rate_rad_s), frame_id=world_frame)
+    odom = odometry_msg(
+        types,
+        sample.time_s,
+        pose,
+        (sample.vx_m_s, 0.0, sample.yaw_rate_rad_s),
+        frame_id=world_frame,
+    )
     return joints, odom

@@ -7,27 +7,26 @@ dataclasses.
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 import enum
 import math
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-
 from terrain_soil.bridge.messages import yaw_from_quaternion
 from terrain_soil.core.params import TerrainParams
 from terrain_soil.core.vehicle import wheel_states_from_vehicle, WheelStates
 
-__all__ = ["InputStatus", "InputTracker", "Rejection"]
+__all__ = ['InputStatus', 'InputTracker', 'Rejection']
 
 
 class InputStatus(enum.Enum):
     """What became of an accepted input message."""
 
     #: Taken.
-    OK = "ok"
+    OK = 'ok'
     #: Taken, and its stamp jumped back by more than ``reset_jump_s``: a simulator reset.
-    CLOCK_RESET = "clock_reset"
+    CLOCK_RESET = 'clock_reset'
 
 
 @dataclass(frozen=True)
@@ -76,6 +75,7 @@ class InputTracker:
         Odometry speeds above this are rejected [m/s].
     reset_jump_s : float, default 1.0
         A stamp this far behind the previous one of its stream means the clock was reset [s].
+
     """
 
     params: TerrainParams
@@ -87,8 +87,10 @@ class InputTracker:
 
     def __post_init__(self) -> None:
         names = self.params.wheel_names
-        self._spin_index = {j: i for i, j in enumerate(self.params["vehicle.spin_joint_names"])}
-        self._steer_index = {j: i for i, j in enumerate(self.params["vehicle.steer_joint_names"]) if j}
+        self._spin_index = {j: i for i, j in enumerate(self.params['vehicle.spin_joint_names'])}
+        self._steer_index = {
+            j: i for i, j in enumerate(self.params['vehicle.steer_joint_names']) if j
+        }
         self._n = len(names)
         self.clear()
 
@@ -112,21 +114,23 @@ class InputTracker:
         self.last_rejection = Rejection(kind, detail)
         return self.last_rejection
 
-    def _check_stamp(self, topic: str, stamp_s: float, previous: float | None) -> InputStatus | Rejection:
+    def _check_stamp(
+        self, topic: str, stamp_s: float, previous: float | None
+    ) -> InputStatus | Rejection:
         """OK, CLOCK_RESET, or a Rejection for a stamp on one stream."""
         if not math.isfinite(stamp_s):
-            return self._reject("non_finite", f"{topic}: stamp is not finite")
+            return self._reject('non_finite', f'{topic}: stamp is not finite')
         # Per stream: another stream may lag this one by more than reset_jump_s.
         if previous is not None and stamp_s < previous - self.reset_jump_s:
-            self.counts["clock_reset"] = self.counts.get("clock_reset", 0) + 1
+            self.counts['clock_reset'] = self.counts.get('clock_reset', 0) + 1
             self.clear()
             return InputStatus.CLOCK_RESET
         if previous is not None:
             if stamp_s == previous:
-                return self._reject("duplicate_stamp", f"{topic}: duplicate stamp {stamp_s:.6f} s")
+                return self._reject('duplicate_stamp', f'{topic}: duplicate stamp {stamp_s:.6f} s')
             if stamp_s < previous:
                 return self._reject(
-                    "out_of_order", f"{topic}: stamp {stamp_s:.6f} s older than {previous:.6f} s"
+                    'out_of_order', f'{topic}: stamp {stamp_s:.6f} s older than {previous:.6f} s'
                 )
         return InputStatus.OK
 
@@ -146,22 +150,28 @@ class InputTracker:
         for k, name in enumerate(names):
             if name in self._spin_index:
                 if k >= len(velocity):
-                    return self._reject("missing_velocity", f"joint_states: {name} has no velocity")
+                    return self._reject(
+                        'missing_velocity', f'joint_states: {name} has no velocity'
+                    )
                 if not math.isfinite(velocity[k]):
-                    return self._reject("non_finite", f"joint_states: {name} velocity is {velocity[k]}")
+                    return self._reject(
+                        'non_finite', f'joint_states: {name} velocity is {velocity[k]}'
+                    )
                 spin_updates.append((self._spin_index[name], float(velocity[k])))
             elif name in self._steer_index:
                 if k >= len(position) or not math.isfinite(position[k]):
-                    return self._reject("non_finite", f"joint_states: {name} position is not finite")
+                    return self._reject(
+                        'non_finite', f'joint_states: {name} position is not finite'
+                    )
                 steer_updates.append((self._steer_index[name], float(position[k])))
             else:
                 self.ignored_joints.add(name)
         if not spin_updates and not steer_updates:
             return self._reject(
-                "no_wheel_joints",
-                f"joint_states: none of the configured wheel joints in {names[:6]}",
+                'no_wheel_joints',
+                f'joint_states: none of the configured wheel joints in {names[:6]}',
             )
-        status = self._check_stamp("joint_states", stamp_s, self._joint_stamp)
+        status = self._check_stamp('joint_states', stamp_s, self._joint_stamp)
         if isinstance(status, Rejection):
             return status
         for i, v in spin_updates:
@@ -179,13 +189,13 @@ class InputTracker:
         t = msg.twist.twist
         values = (p.x, p.y, q.x, q.y, q.z, q.w, t.linear.x, t.linear.y, t.angular.z)
         if not all(math.isfinite(v) for v in values):
-            return self._reject("non_finite", "odom: pose or twist has NaN or Inf")
+            return self._reject('non_finite', 'odom: pose or twist has NaN or Inf')
         speed = math.hypot(t.linear.x, t.linear.y)
         if speed > self.max_speed_m_s:
             return self._reject(
-                "absurd_speed", f"odom: speed {speed:.1f} m/s above {self.max_speed_m_s:.1f} m/s"
+                'absurd_speed', f'odom: speed {speed:.1f} m/s above {self.max_speed_m_s:.1f} m/s'
             )
-        status = self._check_stamp("odom", stamp_s, self._odom_stamp)
+        status = self._check_stamp('odom', stamp_s, self._odom_stamp)
         if isinstance(status, Rejection):
             return status
         twist = _Twist(stamp_s, float(t.linear.x), float(t.linear.y), float(t.angular.z))
@@ -214,8 +224,8 @@ class InputTracker:
         p = msg.pose.position
         q = msg.pose.orientation
         if not all(math.isfinite(v) for v in (p.x, p.y, q.x, q.y, q.z, q.w)):
-            return self._reject("non_finite", "pose: NaN or Inf")
-        status = self._check_stamp("pose", stamp_s, self._pose_stamp)
+            return self._reject('non_finite', 'pose: NaN or Inf')
+        status = self._check_stamp('pose', stamp_s, self._pose_stamp)
         if isinstance(status, Rejection):
             return status
         self._external_pose = True

@@ -14,16 +14,18 @@ offline results cannot drift apart.
 
 from __future__ import annotations
 
-import enum
 from collections.abc import Mapping
 from dataclasses import dataclass
+import enum
 from typing import Any
 
 import numpy as np
-
 from terrain_soil.bridge.inputs import InputStatus, InputTracker, Rejection
 from terrain_soil.bridge.messages import (
-    MessageTypes, vehicle_totals_msg, wheel_snapshot_msg, wheel_wrench_msg,
+    MessageTypes,
+    vehicle_totals_msg,
+    wheel_snapshot_msg,
+    wheel_wrench_msg,
 )
 from terrain_soil.bridge.soil_map import SoilMapJob
 from terrain_soil.bridge.topics import TopicConfig
@@ -32,13 +34,13 @@ from terrain_soil.core.params import ParamError, TerrainParams
 from terrain_soil.core.results import StepResult
 
 __all__ = [
-    "MAP_TILES_PER_TICK",
-    "LoopCore",
-    "Tick",
-    "TickStatus",
-    "output_divider",
-    "step_or_zero",
-    "wrench_wheels",
+    'MAP_TILES_PER_TICK',
+    'LoopCore',
+    'Tick',
+    'TickStatus',
+    'output_divider',
+    'step_or_zero',
+    'wrench_wheels',
 ]
 
 #: Tiles of the soil map read per tick (0.05-0.15 ms each), so that a map never stalls a tick.
@@ -61,8 +63,9 @@ def wrench_wheels(tick: int, n_wheels: int, every: int) -> range:
     return range(tick % every, n_wheels, every)
 
 
-def step_or_zero(model: TerrainModel, tracker: InputTracker, now_s: float, dt_s: float,
-                 stale_timeout_s: float) -> tuple[StepResult, bool, str | None]:
+def step_or_zero(
+    model: TerrainModel, tracker: InputTracker, now_s: float, dt_s: float, stale_timeout_s: float
+) -> tuple[StepResult, bool, str | None]:
     """
     One update at ``now_s``: a model step with the tracker's inputs, or zero forces.
 
@@ -98,8 +101,9 @@ def step_or_zero(model: TerrainModel, tracker: InputTracker, now_s: float, dt_s:
         return model.zero_result(), True, None
     try:
         result = model.step(min(dt_s, stale_timeout_s), states)
-        if not (np.all(np.isfinite(result.wheel_table()))
-                and np.all(np.isfinite(result.vehicle_row()))):
+        if not (
+            np.all(np.isfinite(result.wheel_table())) and np.all(np.isfinite(result.vehicle_row()))
+        ):
             raise ModelError('the step gave a non-finite output')
     except ModelError as err:
         return model.zero_result(), False, str(err)
@@ -145,6 +149,7 @@ class Tick:
         A finished soil-map PointCloud2 (of the core's message types), or None.
     notice : str or None
         A queued parameter change that could not be applied on this tick.
+
     """
 
     index: int
@@ -179,8 +184,10 @@ class Tick:
     def wrench_msgs(self, types: MessageTypes, frames: list[str]) -> list[tuple[int, Any]]:
         """``(wheel index, WrenchStamped)`` of the wheels due on this tick, stamped at the tick."""
         table = self.result.wheel_table()
-        return [(i, wheel_wrench_msg(types, table, i, self.time_s, frames[i]))
-                for i in self.wrench_wheels]
+        return [
+            (i, wheel_wrench_msg(types, table, i, self.time_s, frames[i]))
+            for i in self.wrench_wheels
+        ]
 
 
 class LoopCore:
@@ -200,11 +207,18 @@ class LoopCore:
         of the parameters (and its live changes) when omitted [Hz].
     map_tiles_per_tick : int, default MAP_TILES_PER_TICK
         Soil-map tiles read per tick.
+
     """
 
-    def __init__(self, params: TerrainParams, topics: TopicConfig, types: MessageTypes, *,
-                 rate_hz: float | None = None,
-                 map_tiles_per_tick: int = MAP_TILES_PER_TICK) -> None:
+    def __init__(
+        self,
+        params: TerrainParams,
+        topics: TopicConfig,
+        types: MessageTypes,
+        *,
+        rate_hz: float | None = None,
+        map_tiles_per_tick: int = MAP_TILES_PER_TICK,
+    ) -> None:
         self._model = TerrainModel(params)
         self._tracker = InputTracker(params, max_speed_m_s=params['max_plausible_speed_m_s'])
         self._topics = topics
@@ -250,8 +264,9 @@ class LoopCore:
 
     def _configure(self) -> None:
         params = self._model.params
-        self._rate_hz = (params['update_rate_hz'] if self._fixed_rate_hz is None
-                         else self._fixed_rate_hz)
+        self._rate_hz = (
+            params['update_rate_hz'] if self._fixed_rate_hz is None else self._fixed_rate_hz
+        )
         self._wrench_every = output_divider(self._rate_hz, params['wrench_rate_hz'])
         self._map_every = output_divider(self._rate_hz, params['map_rate_hz'])
         self._tracker.max_speed_m_s = params['max_plausible_speed_m_s']
@@ -299,6 +314,7 @@ class LoopCore:
         -------
         Tick or None
             None when no time passed since the previous update (nothing to do).
+
         """
         now_ns = int(now_ns)
         previous, self._last_ns = self._last_ns, now_ns
@@ -308,29 +324,49 @@ class LoopCore:
             self._tracker.clear()
             self._map_job = None
             self.clock_resets += 1
-            return Tick(self._index, now_ns, dt_s, TickStatus.CLOCK_RESET, None, None, range(0),
-                        None)
+            return Tick(
+                self._index, now_ns, dt_s, TickStatus.CLOCK_RESET, None, None, range(0), None
+            )
         if dt_s == 0.0:
             return None
         notice = self._apply_pending() if self._pending else None
         now_s = now_ns * 1e-9
-        result, stale, error = step_or_zero(self._model, self._tracker, now_s, dt_s,
-                                            self.params['stale_input_timeout_s'])
-        status = (TickStatus.STALE if stale else
-                  TickStatus.MODEL_ERROR if error is not None else TickStatus.STEPPED)
+        result, stale, error = step_or_zero(
+            self._model, self._tracker, now_s, dt_s, self.params['stale_input_timeout_s']
+        )
+        status = (
+            TickStatus.STALE
+            if stale
+            else TickStatus.MODEL_ERROR
+            if error is not None
+            else TickStatus.STEPPED
+        )
         index = self._index
         self._index += 1
         wheels = wrench_wheels(index, len(self.wheel_frames), self._wrench_every)
-        return Tick(index, now_ns, dt_s, status, result, error, wheels,
-                    self._advance_map(index, now_s), notice)
+        return Tick(
+            index,
+            now_ns,
+            dt_s,
+            status,
+            result,
+            error,
+            wheels,
+            self._advance_map(index, now_s),
+            notice,
+        )
 
     def _advance_map(self, index: int, now_s: float) -> Any:
         if index % self._map_every == 0 and self._map_job is None:
             pose = self._tracker.vehicle_pose()
             if pose is not None:
-                self._map_job = SoilMapJob(self._model, (pose[0], pose[1]),
-                                           self.params['map_radius_m'], now_s,
-                                           self._topics.world_frame)
+                self._map_job = SoilMapJob(
+                    self._model,
+                    (pose[0], pose[1]),
+                    self.params['map_radius_m'],
+                    now_s,
+                    self._topics.world_frame,
+                )
         if self._map_job is None:
             return None
         cloud = self._map_job.advance(self._types, self._map_tiles)

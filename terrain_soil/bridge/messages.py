@@ -9,32 +9,31 @@ accept; the node passes rclpy's classes, the bag tool the typestore's.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
+import math
 from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
-import yaml
-
 from terrain_soil.bridge.topics import TopicConfig
 from terrain_soil.core.results import VEHICLE_FIELDS, WHEEL_FIELDS
+import yaml
 
 __all__ = [
-    "LayoutError",
-    "MessageTypes",
-    "decode_soil_map",
-    "decode_vehicle_totals",
-    "decode_wheel_snapshot",
-    "dim_label",
-    "layout_yaml",
-    "s_to_stamp",
-    "snapshot_layout",
-    "stamp_to_s",
-    "vehicle_totals_msg",
-    "wheel_snapshot_msg",
-    "wheel_wrench_msg",
-    "yaw_from_quaternion",
+    'LayoutError',
+    'MessageTypes',
+    'decode_soil_map',
+    'decode_vehicle_totals',
+    'decode_wheel_snapshot',
+    'dim_label',
+    'layout_yaml',
+    's_to_stamp',
+    'snapshot_layout',
+    'stamp_to_s',
+    'vehicle_totals_msg',
+    'wheel_snapshot_msg',
+    'wheel_wrench_msg',
+    'yaw_from_quaternion',
 ]
 
 #: A message type namespace: attributes Header, Time, Vector3, Wrench, WrenchStamped,
@@ -69,14 +68,14 @@ def snapshot_layout(wheel_names: Sequence[str]) -> dict[str, Any]:
     ``wheel=<name>,<name>,...`` and ``field=<name>,<name>,...``.
     """
     return {
-        "data_offset": 1,
-        "time_index": 0,
-        "dims": [
-            {"label": dim_label("wheel", wheel_names), "size": len(wheel_names)},
-            {"label": dim_label("field", WHEEL_FIELDS), "size": len(WHEEL_FIELDS)},
+        'data_offset': 1,
+        'time_index': 0,
+        'dims': [
+            {'label': dim_label('wheel', wheel_names), 'size': len(wheel_names)},
+            {'label': dim_label('field', WHEEL_FIELDS), 'size': len(WHEEL_FIELDS)},
         ],
-        "fields": list(WHEEL_FIELDS),
-        "wheels": list(wheel_names),
+        'fields': list(WHEEL_FIELDS),
+        'wheels': list(wheel_names),
     }
 
 
@@ -89,8 +88,9 @@ def _header(types: MessageTypes, stamp_s: float, frame_id: str) -> Any:
 _LAYOUTS: dict[tuple[Any, ...], Any] = {}
 
 
-def _multiarray(types: MessageTypes, dims: tuple[tuple[str, int], ...], data: np.ndarray,
-                offset: int) -> Any:
+def _multiarray(
+    types: MessageTypes, dims: tuple[tuple[str, int], ...], data: np.ndarray, offset: int
+) -> Any:
     key = (types.MultiArrayLayout, dims, offset)
     layout = _LAYOUTS.get(key)
     if layout is None:
@@ -101,20 +101,26 @@ def _multiarray(types: MessageTypes, dims: tuple[tuple[str, int], ...], data: np
             stride.append(acc)
         stride.reverse()
         layout = types.MultiArrayLayout(
-            dim=[types.MultiArrayDimension(label=label, size=size, stride=st)
-                 for (label, size), st in zip(dims, stride)],
+            dim=[
+                types.MultiArrayDimension(label=label, size=size, stride=st)
+                for (label, size), st in zip(dims, stride)
+            ],
             data_offset=offset,
         )
         _LAYOUTS[key] = layout
-    return types.Float64MultiArray(layout=layout, data=np.ascontiguousarray(data, dtype=np.float64))
+    return types.Float64MultiArray(
+        layout=layout, data=np.ascontiguousarray(data, dtype=np.float64)
+    )
 
 
-_FORCE_X, _FORCE_Y, _FORCE_Z, _TORQUE = (WHEEL_FIELDS.index(f) for f in (
-    "force_x_n", "force_y_n", "force_z_n", "torque_n_m"))
+_FORCE_X, _FORCE_Y, _FORCE_Z, _TORQUE = (
+    WHEEL_FIELDS.index(f) for f in ('force_x_n', 'force_y_n', 'force_z_n', 'torque_n_m')
+)
 
 
-def wheel_wrench_msg(types: MessageTypes, table: np.ndarray, index: int, stamp_s: float,
-                     frame_id: str) -> Any:
+def wheel_wrench_msg(
+    types: MessageTypes, table: np.ndarray, index: int, stamp_s: float, frame_id: str
+) -> Any:
     """
     ``geometry_msgs/WrenchStamped`` of one wheel in its own frame (x forward, y left, z up).
 
@@ -130,21 +136,27 @@ def wheel_wrench_msg(types: MessageTypes, table: np.ndarray, index: int, stamp_s
     return types.WrenchStamped(header=_header(types, stamp_s, frame_id), wrench=wrench)
 
 
-def wheel_snapshot_msg(types: MessageTypes, time_s: float, wheel_names: Sequence[str],
-                       table: np.ndarray) -> Any:
-    """The all-wheel snapshot of one step (model time, wheel table), laid out by
-    :func:`snapshot_layout`."""
+def wheel_snapshot_msg(
+    types: MessageTypes, time_s: float, wheel_names: Sequence[str], table: np.ndarray
+) -> Any:
+    """
+    The all-wheel snapshot of one step (model time, wheel table), laid out by
+    :func:`snapshot_layout`.
+    """
     data = np.concatenate(([time_s], np.asarray(table, dtype=np.float64).ravel()))
-    dims = ((dim_label("wheel", wheel_names), len(wheel_names)),
-            (dim_label("field", WHEEL_FIELDS), len(WHEEL_FIELDS)))
+    dims = (
+        (dim_label('wheel', wheel_names), len(wheel_names)),
+        (dim_label('field', WHEEL_FIELDS), len(WHEEL_FIELDS)),
+    )
     return _multiarray(types, dims, data, 1)
 
 
 def vehicle_totals_msg(types: MessageTypes, time_s: float, vehicle_row: np.ndarray) -> Any:
     """Vehicle totals (``data[0]`` model time, then :data:`VEHICLE_FIELDS`)."""
     data = np.concatenate(([time_s], vehicle_row))
-    return _multiarray(types, ((dim_label("field", VEHICLE_FIELDS), len(VEHICLE_FIELDS)),), data, 1)
-
+    return _multiarray(
+        types, ((dim_label('field', VEHICLE_FIELDS), len(VEHICLE_FIELDS)),), data, 1
+    )
 
 
 def layout_yaml(wheel_names: Sequence[str], topics: TopicConfig) -> str:
@@ -163,16 +175,17 @@ def layout_yaml(wheel_names: Sequence[str], topics: TopicConfig) -> str:
     str
         YAML with ``wheel_snapshot`` (see :func:`snapshot_layout`) and
         ``vehicle_totals`` (``data[0]`` time, then :data:`model.VEHICLE_FIELDS`).
+
     """
-    snapshot = {"topic": topics.wheel_snapshot.topic, **snapshot_layout(wheel_names)}
+    snapshot = {'topic': topics.wheel_snapshot.topic, **snapshot_layout(wheel_names)}
     totals = {
-        "topic": topics.vehicle_totals.topic,
-        "data_offset": 1,
-        "time_index": 0,
-        "dims": [{"label": dim_label("field", VEHICLE_FIELDS), "size": len(VEHICLE_FIELDS)}],
-        "fields": list(VEHICLE_FIELDS),
+        'topic': topics.vehicle_totals.topic,
+        'data_offset': 1,
+        'time_index': 0,
+        'dims': [{'label': dim_label('field', VEHICLE_FIELDS), 'size': len(VEHICLE_FIELDS)}],
+        'fields': list(VEHICLE_FIELDS),
     }
-    return yaml.safe_dump({"wheel_snapshot": snapshot, "vehicle_totals": totals}, sort_keys=False)
+    return yaml.safe_dump({'wheel_snapshot': snapshot, 'vehicle_totals': totals}, sort_keys=False)
 
 
 # --- decoders: the outputs read back, by attribute (rclpy messages and rosbags dataclasses) ---
@@ -186,7 +199,7 @@ def dim_label(kind: str, names: Sequence[str]) -> str:
 
     ``kind`` is ``wheel`` (the snapshot's rows) or ``field`` (columns).
     """
-    return kind + "=" + ",".join(names)
+    return kind + '=' + ','.join(names)
 
 
 def _multiarray_data(msg: Any, kind: str, expected: tuple[str | None, ...]) -> np.ndarray:
@@ -198,21 +211,23 @@ def _multiarray_data(msg: Any, kind: str, expected: tuple[str | None, ...]) -> n
     dims = msg.layout.dim
     labels = tuple(d.label for d in dims)
     if len(labels) != len(expected) or not all(
-            label == want if want is not None else label.startswith(dim_label("wheel", ()))
-            for label, want in zip(labels, expected)):
-        shown = tuple(dim_label("wheel", ["..."]) if want is None else want for want in expected)
-        raise LayoutError(f"{kind} layout {labels} does not match {shown}")
+        label == want if want is not None else label.startswith(dim_label('wheel', ()))
+        for label, want in zip(labels, expected)
+    ):
+        shown = tuple(dim_label('wheel', ['...']) if want is None else want for want in expected)
+        raise LayoutError(f'{kind} layout {labels} does not match {shown}')
     data = np.asarray(msg.data, dtype=np.float64)
     offset = int(msg.layout.data_offset)
     shape = tuple(int(d.size) for d in dims)
     size = int(np.prod(shape))
     if len(data) < offset + size:
-        raise LayoutError(f"{kind} has {len(data)} values, its layout needs {offset + size}")
-    return data[offset:offset + size].reshape(shape)
+        raise LayoutError(f'{kind} has {len(data)} values, its layout needs {offset + size}')
+    return data[offset : offset + size].reshape(shape)
 
 
-def decode_wheel_snapshot(msg: Any, wheel_names: Sequence[str] | None = None
-                          ) -> tuple[float, np.ndarray]:
+def decode_wheel_snapshot(
+    msg: Any, wheel_names: Sequence[str] | None = None
+) -> tuple[float, np.ndarray]:
     """
     The model time and wheel table of an all-wheel snapshot (:func:`wheel_snapshot_msg`).
 
@@ -233,9 +248,10 @@ def decode_wheel_snapshot(msg: Any, wheel_names: Sequence[str] | None = None
     LayoutError
         When the dimension labels are not ``wheel=...`` (``wheel_names``) and
         ``field=`` :data:`WHEEL_FIELDS`.
+
     """
-    wheels = None if wheel_names is None else dim_label("wheel", wheel_names)
-    table = _multiarray_data(msg, "snapshot", (wheels, dim_label("field", WHEEL_FIELDS)))
+    wheels = None if wheel_names is None else dim_label('wheel', wheel_names)
+    table = _multiarray_data(msg, 'snapshot', (wheels, dim_label('field', WHEEL_FIELDS)))
     return float(msg.data[0]), table
 
 
@@ -252,8 +268,9 @@ def decode_vehicle_totals(msg: Any) -> tuple[float, np.ndarray]:
     ------
     LayoutError
         When the dimension label is not ``field=`` :data:`VEHICLE_FIELDS`.
+
     """
-    row = _multiarray_data(msg, "vehicle totals", (dim_label("field", VEHICLE_FIELDS),))
+    row = _multiarray_data(msg, 'vehicle totals', (dim_label('field', VEHICLE_FIELDS),))
     return float(msg.data[0]), row
 
 
@@ -274,23 +291,32 @@ def decode_soil_map(msg: Any) -> dict[str, np.ndarray]:
     ------
     LayoutError
         When a field is not a single float32 or x, y, rut_depth or density is missing.
+
     """
     float32 = 7
     fields = list(msg.fields)
     if any(int(f.datatype) != float32 or int(f.count) != 1 for f in fields):
-        raise LayoutError("soil map fields must each be one float32")
+        raise LayoutError('soil map fields must each be one float32')
     names = [f.name for f in fields]
-    missing = [n for n in ("x", "y", "rut_depth", "density") if n not in names]
+    missing = [n for n in ('x', 'y', 'rut_depth', 'density') if n not in names]
     if missing:
-        raise LayoutError(f"soil map has no field {', '.join(missing)}; it has {', '.join(names)}")
-    dtype = np.dtype({"names": names, "formats": [">f4" if msg.is_bigendian else "<f4"] * len(names),
-                      "offsets": [int(f.offset) for f in fields],
-                      "itemsize": int(msg.point_step)})
+        raise LayoutError(f'soil map has no field {", ".join(missing)}; it has {", ".join(names)}')
+    dtype = np.dtype(
+        {
+            'names': names,
+            'formats': ['>f4' if msg.is_bigendian else '<f4'] * len(names),
+            'offsets': [int(f.offset) for f in fields],
+            'itemsize': int(msg.point_step),
+        }
+    )
     count = int(msg.width) * int(msg.height)
     try:
         points = np.frombuffer(bytes(msg.data), dtype=dtype, count=count)
     except ValueError as err:
-        raise LayoutError(f"soil map data does not hold its {count} points") from err
-    return {"x_m": points["x"].astype(float), "y_m": points["y"].astype(float),
-            "rut_depth_m": points["rut_depth"].astype(float),
-            "top_density_kg_m3": 1000.0 * points["density"].astype(float)}
+        raise LayoutError(f'soil map data does not hold its {count} points') from err
+    return {
+        'x_m': points['x'].astype(float),
+        'y_m': points['y'].astype(float),
+        'rut_depth_m': points['rut_depth'].astype(float),
+        'top_density_kg_m3': 1000.0 * points['density'].astype(float),
+    }

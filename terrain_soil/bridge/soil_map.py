@@ -5,33 +5,46 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-
-from terrain_soil.bridge.messages import MessageTypes, _header
+from terrain_soil.bridge.messages import _header, MessageTypes
 from terrain_soil.core.model import TerrainModel
 
-__all__ = ["SoilMapJob", "soil_map_columns", "soil_map_msg"]
+__all__ = ['SoilMapJob', 'soil_map_columns', 'soil_map_msg']
 
 
-def soil_map_columns(columns: dict[str, np.ndarray], centre_xy: tuple[float, float],
-                     radius_m: float) -> dict[str, np.ndarray]:
+def soil_map_columns(
+    columns: dict[str, np.ndarray], centre_xy: tuple[float, float], radius_m: float
+) -> dict[str, np.ndarray]:
     """
     The columns a soil map shows: within ``radius_m`` of ``centre_xy`` with a rut of at
     least 0.1 mm; ``x_m``, ``y_m``, ``rut_depth_m`` and ``top_density_kg_m3``.
 
     Takes the columns of :meth:`SoilGrid.columns`, or its own output (it is idempotent).
     """
-    dx = columns["x_m"] - centre_xy[0]
-    dy = columns["y_m"] - centre_xy[1]
-    keep = (dx * dx + dy * dy <= radius_m * radius_m) & (columns["rut_depth_m"] >= 1e-4)
-    top = (columns["top_density_kg_m3"] if "top_density_kg_m3" in columns
-           else columns["density_kg_m3"][:, 0])
-    return {"x_m": columns["x_m"][keep], "y_m": columns["y_m"][keep],
-            "rut_depth_m": columns["rut_depth_m"][keep], "top_density_kg_m3": top[keep]}
+    dx = columns['x_m'] - centre_xy[0]
+    dy = columns['y_m'] - centre_xy[1]
+    keep = (dx * dx + dy * dy <= radius_m * radius_m) & (columns['rut_depth_m'] >= 1e-4)
+    top = (
+        columns['top_density_kg_m3']
+        if 'top_density_kg_m3' in columns
+        else columns['density_kg_m3'][:, 0]
+    )
+    return {
+        'x_m': columns['x_m'][keep],
+        'y_m': columns['y_m'][keep],
+        'rut_depth_m': columns['rut_depth_m'][keep],
+        'top_density_kg_m3': top[keep],
+    }
 
 
-def soil_map_msg(types: MessageTypes, columns: dict[str, np.ndarray], stamp_s: float,
-                 frame_id: str, centre_xy: tuple[float, float], radius_m: float,
-                 origin_xy: tuple[float, float] = (0.0, 0.0)) -> Any:
+def soil_map_msg(
+    types: MessageTypes,
+    columns: dict[str, np.ndarray],
+    stamp_s: float,
+    frame_id: str,
+    centre_xy: tuple[float, float],
+    radius_m: float,
+    origin_xy: tuple[float, float] = (0.0, 0.0),
+) -> Any:
     """
     ``sensor_msgs/PointCloud2`` of disturbed soil columns near ``centre_xy``.
 
@@ -41,21 +54,31 @@ def soil_map_msg(types: MessageTypes, columns: dict[str, np.ndarray], stamp_s: f
     0.1 mm are sent.
     """
     shown = soil_map_columns(columns, centre_xy, radius_m)
-    rut = shown["rut_depth_m"]
-    points = np.zeros(len(rut), dtype=[("x", "<f4"), ("y", "<f4"), ("z", "<f4"),
-                                       ("rut_depth", "<f4"), ("density", "<f4")])
-    points["x"] = shown["x_m"] - origin_xy[0]
-    points["y"] = shown["y_m"] - origin_xy[1]
-    points["z"] = -rut
-    points["rut_depth"] = rut
-    points["density"] = shown["top_density_kg_m3"] / 1000.0
+    rut = shown['rut_depth_m']
+    points = np.zeros(
+        len(rut),
+        dtype=[('x', '<f4'), ('y', '<f4'), ('z', '<f4'), ('rut_depth', '<f4'), ('density', '<f4')],
+    )
+    points['x'] = shown['x_m'] - origin_xy[0]
+    points['y'] = shown['y_m'] - origin_xy[1]
+    points['z'] = -rut
+    points['rut_depth'] = rut
+    points['density'] = shown['top_density_kg_m3'] / 1000.0
     float32 = 7
-    fields = [types.PointField(name=name, offset=4 * i, datatype=float32, count=1)
-              for i, name in enumerate(points.dtype.names)]
+    fields = [
+        types.PointField(name=name, offset=4 * i, datatype=float32, count=1)
+        for i, name in enumerate(points.dtype.names)
+    ]
     return types.PointCloud2(
-        header=_header(types, stamp_s, frame_id), height=1, width=len(points), fields=fields,
-        is_bigendian=False, point_step=20, row_step=20 * len(points),
-        data=types.uint8_sequence(np.frombuffer(points.tobytes(), dtype=np.uint8)), is_dense=True,
+        header=_header(types, stamp_s, frame_id),
+        height=1,
+        width=len(points),
+        fields=fields,
+        is_bigendian=False,
+        point_step=20,
+        row_step=20 * len(points),
+        data=types.uint8_sequence(np.frombuffer(points.tobytes(), dtype=np.uint8)),
+        is_dense=True,
     )
 
 
@@ -81,10 +104,17 @@ class SoilMapJob:
         Stamp of the message [s].
     frame_id : str
         Frame of the points (the world frame).
+
     """
 
-    def __init__(self, model: TerrainModel, centre_xy: tuple[float, float], radius_m: float,
-                 stamp_s: float, frame_id: str) -> None:
+    def __init__(
+        self,
+        model: TerrainModel,
+        centre_xy: tuple[float, float],
+        radius_m: float,
+        stamp_s: float,
+        frame_id: str,
+    ) -> None:
         self._model = model
         self._generation = model.grid.generation
         self._tiles = model.grid.tiles_near(centre_xy, radius_m)
@@ -101,14 +131,23 @@ class SoilMapJob:
         if model.grid.generation != self._generation:
             self.done = True
             return None
-        stop = len(self._tiles) if max_tiles is None else min(len(self._tiles), self._next + max_tiles)
+        stop = (
+            len(self._tiles)
+            if max_tiles is None
+            else min(len(self._tiles), self._next + max_tiles)
+        )
         stamp_s, frame_id, centre_xy, radius_m = self._args
-        columns = model.grid.columns(tiles=self._tiles[self._next:stop], now_s=model.time_s,
-                                     time_constant_s=model.params["soil.time_constant_s"])
+        columns = model.grid.columns(
+            tiles=self._tiles[self._next : stop],
+            now_s=model.time_s,
+            time_constant_s=model.params['soil.time_constant_s'],
+        )
         self._parts.append(soil_map_columns(columns, centre_xy, radius_m))
         self._next = stop
         if stop < len(self._tiles):
             return None
         self.done = True
-        columns = {key: np.concatenate([part[key] for part in self._parts]) for key in self._parts[0]}
+        columns = {
+            key: np.concatenate([part[key] for part in self._parts]) for key in self._parts[0]
+        }
         return soil_map_msg(types, columns, stamp_s, frame_id, centre_xy, radius_m)

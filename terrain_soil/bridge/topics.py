@@ -11,21 +11,34 @@ can read it cheaply.
 from __future__ import annotations
 
 import dataclasses
-import sys
 from dataclasses import dataclass
 from pathlib import Path
+import sys
 from typing import Any
 
 import yaml
 
-__all__ = ["QosSpec", "TopicConfig", "TopicConfigError", "TopicSpec", "load_topic_config",
-           "msg_config_dir"]
+__all__ = [
+    'QosSpec',
+    'TopicConfig',
+    'TopicConfigError',
+    'TopicSpec',
+    'load_topic_config',
+    'msg_config_dir',
+]
 
-_RELIABILITY = ("reliable", "best_effort")
-_HISTORY = ("keep_last", "keep_all")
-_DURABILITY = ("volatile", "transient_local")
-_INPUTS = ("joint_states", "odometry", "pose")
-_OUTPUTS = ("wheel_wrench", "wheel_snapshot", "vehicle_totals", "layout", "diagnostics", "soil_map")
+_RELIABILITY = ('reliable', 'best_effort')
+_HISTORY = ('keep_last', 'keep_all')
+_DURABILITY = ('volatile', 'transient_local')
+_INPUTS = ('joint_states', 'odometry', 'pose')
+_OUTPUTS = (
+    'wheel_wrench',
+    'wheel_snapshot',
+    'vehicle_totals',
+    'layout',
+    'diagnostics',
+    'soil_map',
+)
 
 
 class TopicConfigError(ValueError):
@@ -47,6 +60,7 @@ class QosSpec:
         Queue depth [messages].
     durability : str
         ``volatile`` or ``transient_local`` (latched).
+
     """
 
     reliability: str
@@ -70,6 +84,7 @@ class TopicSpec:
         Message type, e.g. ``sensor_msgs/msg/JointState``.
     qos : QosSpec
         QoS of the publishers and subscriptions.
+
     """
 
     key: str
@@ -97,6 +112,7 @@ class TopicConfig:
         Frame of poses and the soil map.
     wheel_frame : str
         Frame of a wheel's wrench, with a ``{wheel}`` field.
+
     """
 
     joint_states: TopicSpec
@@ -112,7 +128,7 @@ class TopicConfig:
     wheel_frame: str
 
     @classmethod
-    def from_mapping(cls, tree: Any, *, source: str = "topic config") -> TopicConfig:
+    def from_mapping(cls, tree: Any, *, source: str = 'topic config') -> TopicConfig:
         """
         Build and check the config from the parsed YAML of ``topics.yaml``.
 
@@ -120,40 +136,58 @@ class TopicConfig:
         ------
         TopicConfigError
             One line naming the missing key or the bad value, and ``source``.
+
         """
+
         def need(mapping: Any, key: str, where: str) -> Any:
             if not isinstance(mapping, dict) or key not in mapping:
-                raise TopicConfigError(f"{source}: {where}{key} is missing")
+                raise TopicConfigError(f'{source}: {where}{key} is missing')
             return mapping[key]
 
-        qos_tree = need(tree, "qos", "")
+        qos_tree = need(tree, 'qos', '')
         qos: dict[str, QosSpec] = {}
         for name, entry in (qos_tree or {}).items():
-            values = {k: need(entry, k, f"qos.{name}.") for k in ("reliability", "history", "depth",
-                                                                   "durability")}
-            for key, choices in (("reliability", _RELIABILITY), ("history", _HISTORY),
-                                 ("durability", _DURABILITY)):
+            values = {
+                k: need(entry, k, f'qos.{name}.')
+                for k in ('reliability', 'history', 'depth', 'durability')
+            }
+            for key, choices in (
+                ('reliability', _RELIABILITY),
+                ('history', _HISTORY),
+                ('durability', _DURABILITY),
+            ):
                 if values[key] not in choices:
-                    raise TopicConfigError(f"{source}: qos.{name}.{key} is {values[key]!r}, "
-                                           f"expected one of {', '.join(choices)}")
-            if not isinstance(values["depth"], int) or values["depth"] < 1:
-                raise TopicConfigError(f"{source}: qos.{name}.depth must be a positive integer")
+                    raise TopicConfigError(
+                        f'{source}: qos.{name}.{key} is {values[key]!r}, '
+                        f'expected one of {", ".join(choices)}'
+                    )
+            if not isinstance(values['depth'], int) or values['depth'] < 1:
+                raise TopicConfigError(f'{source}: qos.{name}.depth must be a positive integer')
             qos[name] = QosSpec(**values)
 
         def topic(section: str, key: str) -> TopicSpec:
-            entry = need(need(tree, section, ""), key, f"{section}.")
-            profile = need(entry, "qos", f"{section}.{key}.")
+            entry = need(need(tree, section, ''), key, f'{section}.')
+            profile = need(entry, 'qos', f'{section}.{key}.')
             if profile not in qos:
-                raise TopicConfigError(f"{source}: {section}.{key}.qos names {profile!r}, which is "
-                                       f"not under qos: ({', '.join(qos)})")
-            return TopicSpec(key, str(need(entry, "topic", f"{section}.{key}.") or ""),
-                             str(need(entry, "type", f"{section}.{key}.")), qos[profile])
+                raise TopicConfigError(
+                    f'{source}: {section}.{key}.qos names {profile!r}, which is '
+                    f'not under qos: ({", ".join(qos)})'
+                )
+            return TopicSpec(
+                key,
+                str(need(entry, 'topic', f'{section}.{key}.') or ''),
+                str(need(entry, 'type', f'{section}.{key}.')),
+                qos[profile],
+            )
 
-        frames = need(tree, "frames", "")
-        topics = {key: topic("inputs", key) for key in _INPUTS}
-        topics.update({key: topic("outputs", key) for key in _OUTPUTS})
-        return cls(**topics, world_frame=str(need(frames, "world", "frames.")),
-                   wheel_frame=str(need(frames, "wheel", "frames.")))
+        frames = need(tree, 'frames', '')
+        topics = {key: topic('inputs', key) for key in _INPUTS}
+        topics.update({key: topic('outputs', key) for key in _OUTPUTS})
+        return cls(
+            **topics,
+            world_frame=str(need(frames, 'world', 'frames.')),
+            wheel_frame=str(need(frames, 'wheel', 'frames.')),
+        )
 
     @property
     def inputs(self) -> tuple[TopicSpec, ...]:
@@ -183,14 +217,18 @@ def msg_config_dir() -> Path:
     ROS tool (ament_index_python) is needed.
     """
     package_dir = Path(__file__).resolve().parents[1]
-    candidates = [package_dir.parent / "msg_config",
-                  Path(sys.prefix) / "share" / "terrain_soil" / "msg_config"]
+    candidates = [
+        package_dir.parent / 'msg_config',
+        Path(sys.prefix) / 'share' / 'terrain_soil' / 'msg_config',
+    ]
     if len(package_dir.parents) > 3:
-        candidates.insert(1, package_dir.parents[3] / "share" / "terrain_soil" / "msg_config")
+        candidates.insert(1, package_dir.parents[3] / 'share' / 'terrain_soil' / 'msg_config')
     for c in candidates:
-        if (c / "topics.yaml").is_file():
+        if (c / 'topics.yaml').is_file():
             return c
-    raise FileNotFoundError("msg_config/topics.yaml not found next to terrain_soil or in its share")
+    raise FileNotFoundError(
+        'msg_config/topics.yaml not found next to terrain_soil or in its share'
+    )
 
 
 def load_topic_config(path: str | Path | None = None) -> TopicConfig:
@@ -201,10 +239,11 @@ def load_topic_config(path: str | Path | None = None) -> TopicConfig:
     ------
     TopicConfigError
         For a file that cannot be read or lacks a key (one line).
+
     """
-    path = Path(path) if path else msg_config_dir() / "topics.yaml"
+    path = Path(path) if path else msg_config_dir() / 'topics.yaml'
     try:
         tree = yaml.safe_load(path.read_text())
     except (OSError, UnicodeDecodeError, yaml.YAMLError) as err:
-        raise TopicConfigError(f"cannot read the topic config {path}: {err}") from err
+        raise TopicConfigError(f'cannot read the topic config {path}: {err}') from err
     return TopicConfig.from_mapping(tree, source=str(path))

@@ -29,21 +29,39 @@ from __future__ import annotations
 
 import math
 import os
-import tempfile
 from pathlib import Path
+import tempfile
 
 import numba
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["SoilGrid", "SoilStateError"]
+__all__ = ['SoilGrid', 'SoilStateError']
 
 
-@numba.njit("int64(int64[:], int64[:], int64[:, :], int64[:, :], int64[:, :], int64[:, :], int64[:], "
-            "int64, int64[:], int64[:], int64, int64, int64[:], int64[:], int64[:])",
-            cache=True, nogil=True)
-def _stencil_elements(cell_x, cell_y, level, dx, dy, layer, table, span, tile_x0, tile_y0,
-                      shift, n_layers, unique_elem, first, inverse):  # pragma: no cover - compiled
+@numba.njit(
+    'int64(int64[:], int64[:], int64[:, :], int64[:, :], int64[:, :], int64[:, :], int64[:], '
+    'int64, int64[:], int64[:], int64, int64, int64[:], int64[:], int64[:])',
+    cache=True,
+    nogil=True,
+)
+def _stencil_elements(
+    cell_x,
+    cell_y,
+    level,
+    dx,
+    dy,
+    layer,
+    table,
+    span,
+    tile_x0,
+    tile_y0,
+    shift,
+    n_layers,
+    unique_elem,
+    first,
+    inverse,
+):  # pragma: no cover - compiled
     """
     Element index of every stencil entry and the distinct ones among them.
 
@@ -73,8 +91,11 @@ def _stencil_elements(cell_x, cell_y, level, dx, dy, layer, table, span, tile_x0
             cx = ((cx0 >> lv) + dx[r, j]) << lv
             cy = ((cy0 >> lv) + dy[r, j]) << lv
             tile = table[base + ((cx >> shift) - tile_x0[r]) * span + ((cy >> shift) - tile_y0[r])]
-            e = (((tile * n_layers + layer[r, j]) << (2 * shift))
-                 + ((cy & mask) << shift) + (cx & mask))
+            e = (
+                ((tile * n_layers + layer[r, j]) << (2 * shift))
+                + ((cy & mask) << shift)
+                + (cx & mask)
+            )
             # Fibonacci hashing, linear probing.
             h = ((e * -7046029254386353131) >> (64 - bits)) & slot_mask
             while True:
@@ -98,16 +119,21 @@ def _stencil_elements(cell_x, cell_y, level, dx, dy, layer, table, span, tile_x0
 # Rows of the state are (density, plastic density, max stress, last update); reading a
 # row applies the lazy relaxation of the module docstring.
 
-@numba.njit("float64(float64, float64, float64, float64, float64)", cache=True, nogil=True)
+
+@numba.njit('float64(float64, float64, float64, float64, float64)', cache=True, nogil=True)
 def _relaxed_density(density, plastic, last_update_s, now_s, time_constant_s):  # pragma: no cover
     """Density after relaxing at zero stress from ``last_update_s`` to ``now_s``."""
     return plastic + (density - plastic) * math.exp((last_update_s - now_s) / time_constant_s)
 
 
-@numba.njit("void(float64[:, :], int64[:], float64, float64, float64[:], float64[:], float64[:])",
-            cache=True, nogil=True)
-def _gather_relaxed(rows, index, now_s, time_constant_s, density, plastic,
-                    max_stress):  # pragma: no cover - compiled
+@numba.njit(
+    'void(float64[:, :], int64[:], float64, float64, float64[:], float64[:], float64[:])',
+    cache=True,
+    nogil=True,
+)
+def _gather_relaxed(
+    rows, index, now_s, time_constant_s, density, plastic, max_stress
+):  # pragma: no cover - compiled
     for i in range(index.shape[0]):
         row = rows[index[i]]
         density[i] = _relaxed_density(row[0], row[1], row[3], now_s, time_constant_s)
@@ -115,8 +141,11 @@ def _gather_relaxed(rows, index, now_s, time_constant_s, density, plastic,
         max_stress[i] = row[2]
 
 
-@numba.njit("void(float64[:, :], int64[:], float64[:], float64[:], float64[:], float64)",
-            cache=True, nogil=True)
+@numba.njit(
+    'void(float64[:, :], int64[:], float64[:], float64[:], float64[:], float64)',
+    cache=True,
+    nogil=True,
+)
 def _scatter(rows, index, density, plastic, max_stress, now_s):  # pragma: no cover - compiled
     for i in range(index.shape[0]):
         row = rows[index[i]]
@@ -126,13 +155,20 @@ def _scatter(rows, index, density, plastic, max_stress, now_s):  # pragma: no co
         row[3] = now_s
 
 
-@numba.njit("void(float64[:, :, :, ::1], int64[::1], int64[::1], int64, float64, float64, boolean, "
-            "float64[:, ::1])", cache=True, nogil=True)
-def _column_densities(state, slots, layer_level, shift, now_s, time_constant_s, relax,
-                      out):  # pragma: no cover - compiled
-    """Density of every column of the tiles ``slots`` (2**shift columns a side), layer by
+@numba.njit(
+    'void(float64[:, :, :, ::1], int64[::1], int64[::1], int64, float64, float64, boolean, '
+    'float64[:, ::1])',
+    cache=True,
+    nogil=True,
+)
+def _column_densities(
+    state, slots, layer_level, shift, now_s, time_constant_s, relax, out
+):  # pragma: no cover - compiled
+    """
+    Density of every column of the tiles ``slots`` (2**shift columns a side), layer by
     layer: (layers, columns), a coarse layer's at its cell's anchor column; relaxed to
-    ``now_s`` when ``relax``."""
+    ``now_s`` when ``relax``.
+    """
     side = 1 << shift
     cells = side * side
     for i in range(slots.shape[0]):
@@ -146,12 +182,17 @@ def _column_densities(state, slots, layer_level, shift, now_s, time_constant_s, 
                     e = anchor_row + (cx & mask)
                     density = state[slot, k, e, 0]
                     if relax:
-                        density = _relaxed_density(density, state[slot, k, e, 1], state[slot, k, e, 3],
-                                                   now_s, time_constant_s)
+                        density = _relaxed_density(
+                            density,
+                            state[slot, k, e, 1],
+                            state[slot, k, e, 3],
+                            now_s,
+                            time_constant_s,
+                        )
                     out[k, base + (cy << shift) + cx] = density
 
 
-@numba.njit("void(float64[:, :], float64, float64)", cache=True, nogil=True)
+@numba.njit('void(float64[:, :], float64, float64)', cache=True, nogil=True)
 def _relax_rows(rows, now_s, time_constant_s):  # pragma: no cover - compiled
     for i in range(rows.shape[0]):
         row = rows[i]
@@ -186,6 +227,7 @@ class SoilGrid:
     coarsen_depth_ratio : float, default 0.0
         Deep layers use cells 2^k columns wide, the largest within this times the
         layer depth; 0 keeps every layer at ``resolution_m`` [-].
+
     """
 
     def __init__(
@@ -206,14 +248,15 @@ class SoilGrid:
         self.layer_bottoms_m = bottoms
         self.n_layers = len(bottoms)
         self.layer_level = np.array(
-            [self._level(z, coarsen_depth_ratio) for z in self.layer_depth_m], dtype=np.int64)
+            [self._level(z, coarsen_depth_ratio) for z in self.layer_depth_m], dtype=np.int64
+        )
         # Cells of layer k are 2**level[k] columns wide; only the cell's first column
         # (its anchor) stores the element of a coarse layer.
         self.layer_cell_m = self.resolution_m * 2.0**self.layer_level
         self.initial_density_kg_m3 = float(initial_density_kg_m3)
         self.initial_max_stress_pa = float(initial_max_stress_pa)
         if self.tile_cells & (self.tile_cells - 1):
-            raise ValueError(f"tile_cells must be a power of two, got {self.tile_cells}")
+            raise ValueError(f'tile_cells must be a power of two, got {self.tile_cells}')
         self._tile_shift = self.tile_cells.bit_length() - 1
         self.cells_per_tile = self.tile_cells**2
         self._slots: dict[tuple[int, int], int] = {}
@@ -225,8 +268,10 @@ class SoilGrid:
     def _level(self, depth_m: float, ratio: float) -> int:
         """Coarsening level of a layer: cells of at most ``ratio`` x depth, tiles stay whole."""
         level = 0
-        while (self.resolution_m * 2 ** (level + 1) <= ratio * depth_m
-               and self.tile_cells % 2 ** (level + 1) == 0):
+        while (
+            self.resolution_m * 2 ** (level + 1) <= ratio * depth_m
+            and self.tile_cells % 2 ** (level + 1) == 0
+        ):
             level += 1
         return level
 
@@ -241,7 +286,7 @@ class SoilGrid:
         self._table_key: tuple[bytes, ...] | None = None
         self._blocks: dict[tuple[int, int, int, int], NDArray] = {}
         # Element indices handed out before this call may now be stale.
-        self.generation = getattr(self, "generation", 0) + 1
+        self.generation = getattr(self, 'generation', 0) + 1
 
     def _grow(self) -> None:
         old = self.state
@@ -330,6 +375,7 @@ class SoilGrid:
             (element index of each distinct element, the first entry (flat over
             rows) that names it, and for every entry its position among the
             distinct elements).
+
         """
         t = self.tile_cells
         tile_x0 = (cell_x - half_extent_cells) // t
@@ -341,15 +387,21 @@ class SoilGrid:
             rows = len(tile_x0)
             span = int(max((tile_x1 - tile_x0).max(), (tile_y1 - tile_y0).max())) + 1
             table = np.zeros((rows, span, span), dtype=np.int64)
-            for r, block in enumerate(zip(tile_x0.tolist(), tile_y0.tolist(),
-                                          tile_x1.tolist(), tile_y1.tolist())):
+            for r, block in enumerate(
+                zip(tile_x0.tolist(), tile_y0.tolist(), tile_x1.tolist(), tile_y1.tolist())
+            ):
                 slots = self._blocks.get(block)
                 if slots is None:
                     x0, y0, x1, y1 = block
-                    slots = np.array([[self.tile_slot(x, y) for y in range(y0, y1 + 1)]
-                                      for x in range(x0, x1 + 1)], dtype=np.int64)
+                    slots = np.array(
+                        [
+                            [self.tile_slot(x, y) for y in range(y0, y1 + 1)]
+                            for x in range(x0, x1 + 1)
+                        ],
+                        dtype=np.int64,
+                    )
                     self._blocks[block] = slots
-                table[r, :slots.shape[0], :slots.shape[1]] = slots
+                table[r, : slots.shape[0], : slots.shape[1]] = slots
             self._table_key = key
             self._table = (table.reshape(-1), span)
         table, span = self._table
@@ -358,23 +410,41 @@ class SoilGrid:
         first = np.empty(n_entries, dtype=np.int64)
         inverse = np.empty(n_entries, dtype=np.int64)
         count = _stencil_elements(
-            cell_x, cell_y, level, dx, dy, layer, table, span, tile_x0, tile_y0,
-            self._tile_shift, self.n_layers, unique_elem, first, inverse)
+            cell_x,
+            cell_y,
+            level,
+            dx,
+            dy,
+            layer,
+            table,
+            span,
+            tile_x0,
+            tile_y0,
+            self._tile_shift,
+            self.n_layers,
+            unique_elem,
+            first,
+            inverse,
+        )
         return unique_elem[:count], first[:count], inverse
 
-    def gather(self, index: NDArray, now_s: float, time_constant_s: float) -> tuple[NDArray, NDArray, NDArray]:
+    def gather(
+        self, index: NDArray, now_s: float, time_constant_s: float
+    ) -> tuple[NDArray, NDArray, NDArray]:
         """
         State of elements brought up to ``now_s`` (the zero-stress rebound since their last
         update, see :meth:`relax_all`): copies of their density, plastic density and max stress.
         """
         n = len(index)
         density, plastic, max_stress = np.empty(n), np.empty(n), np.empty(n)
-        _gather_relaxed(self.state.reshape(-1, 4), index, now_s, time_constant_s,
-                        density, plastic, max_stress)
+        _gather_relaxed(
+            self.state.reshape(-1, 4), index, now_s, time_constant_s, density, plastic, max_stress
+        )
         return density, plastic, max_stress
 
-    def scatter(self, index: NDArray, density: NDArray, plastic: NDArray, max_stress: NDArray,
-                now_s: float) -> None:
+    def scatter(
+        self, index: NDArray, density: NDArray, plastic: NDArray, max_stress: NDArray, now_s: float
+    ) -> None:
         """Write back the state of elements updated at ``now_s``."""
         _scatter(self.state.reshape(-1, 4), index, density, plastic, max_stress, now_s)
 
@@ -400,9 +470,15 @@ class SoilGrid:
         gap_y = np.maximum(np.abs((keys[:, 1] + 0.5) * size - centre_xy_m[1]) - size / 2, 0.0)
         return np.flatnonzero(gap_x * gap_x + gap_y * gap_y <= radius_m * radius_m)
 
-    def columns(self, *, centre_xy_m: tuple[float, float] | None = None,
-                radius_m: float | None = None, tiles: NDArray | None = None,
-                now_s: float | None = None, time_constant_s: float | None = None) -> dict[str, NDArray]:
+    def columns(
+        self,
+        *,
+        centre_xy_m: tuple[float, float] | None = None,
+        radius_m: float | None = None,
+        tiles: NDArray | None = None,
+        now_s: float | None = None,
+        time_constant_s: float | None = None,
+    ) -> dict[str, NDArray]:
         """
         The allocated columns: centre position, rut depth and layer densities.
 
@@ -423,6 +499,7 @@ class SoilGrid:
         dict
             ``x_m``, ``y_m`` (float64, column centres), ``rut_depth_m`` (>= 0 where
             the soil was compressed), ``density_kg_m3`` (columns x layers).
+
         """
         t = self.tile_cells
         keys = np.asarray(self._tile_keys, dtype=np.int64).reshape(-1, 2)
@@ -436,8 +513,12 @@ class SoilGrid:
         n = len(slots)
         if n == 0:
             empty = np.zeros(0)
-            return {"x_m": empty, "y_m": empty, "rut_depth_m": empty,
-                    "density_kg_m3": np.zeros((0, self.n_layers))}
+            return {
+                'x_m': empty,
+                'y_m': empty,
+                'rut_depth_m': empty,
+                'density_kg_m3': np.zeros((0, self.n_layers)),
+            }
         local = np.arange(self.cells_per_tile)
         cx = (keys[:, 0:1] * t + local[None, :] % t).ravel()
         cy = (keys[:, 1:2] * t + local[None, :] // t).ravel()
@@ -445,23 +526,35 @@ class SoilGrid:
         # cell's anchor column); (layers, columns) so that every pass is contiguous.
         dens = np.empty((self.n_layers, n * self.cells_per_tile))
         relax = now_s is not None and time_constant_s is not None
-        _column_densities(self.state, slots, self.layer_level, self._tile_shift,
-                          float(now_s) if relax else 0.0,
-                          float(time_constant_s) if relax else 1.0, relax, dens)
+        _column_densities(
+            self.state,
+            slots,
+            self.layer_level,
+            self._tile_shift,
+            float(now_s) if relax else 0.0,
+            float(time_constant_s) if relax else 1.0,
+            relax,
+            dens,
+        )
         rut = np.zeros(n * self.cells_per_tile)
         for k in range(self.n_layers):
             rut += self.compression_m(self.layer_thickness_m[k], dens[k])
         return {
-            "x_m": (cx + 0.5) * self.resolution_m,
-            "y_m": (cy + 0.5) * self.resolution_m,
-            "rut_depth_m": rut,
-            "density_kg_m3": dens.T,
+            'x_m': (cx + 0.5) * self.resolution_m,
+            'y_m': (cy + 0.5) * self.resolution_m,
+            'rut_depth_m': rut,
+            'density_kg_m3': dens.T,
         }
 
     # --- persistence -------------------------------------------------------------
     def _signature(self) -> NDArray:
-        return np.concatenate(([self.resolution_m, self.tile_cells, self.initial_density_kg_m3],
-                               self.layer_bottoms_m, self.layer_level))
+        return np.concatenate(
+            (
+                [self.resolution_m, self.tile_cells, self.initial_density_kg_m3],
+                self.layer_bottoms_m,
+                self.layer_level,
+            )
+        )
 
     def save(self, path: str | Path, now_s: float, time_constant_s: float) -> None:
         """
@@ -475,14 +568,15 @@ class SoilGrid:
             Model time; elements are relaxed to it first.
         time_constant_s : float
             Deformation time constant for that relaxation [s].
+
         """
         self.relax_all(now_s, time_constant_s)
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         n = self.n_tiles
-        fd, tmp = tempfile.mkstemp(prefix=path.name, suffix=".tmp", dir=path.parent)
+        fd, tmp = tempfile.mkstemp(prefix=path.name, suffix='.tmp', dir=path.parent)
         try:
-            with os.fdopen(fd, "wb") as handle:
+            with os.fdopen(fd, 'wb') as handle:
                 np.savez_compressed(
                     handle,
                     format=np.array(_STATE_FORMAT),
@@ -508,33 +602,36 @@ class SoilGrid:
         SoilStateError
             When the file is missing, unreadable, or was saved by a grid of another
             resolution, tile size, initial density or layering.
+
         """
         path = Path(path)
         try:
             with np.load(path) as data:
                 arrays = {k: data[k] for k in data.files}
         except FileNotFoundError as err:
-            raise SoilStateError(f"soil state file {path} does not exist") from err
+            raise SoilStateError(f'soil state file {path} does not exist') from err
         except (OSError, ValueError, EOFError) as err:
-            raise SoilStateError(f"soil state file {path} is not a terrain_soil state: {err}") from err
-        needed = {"format", "signature", "tile_keys", "density", "plastic_density", "max_stress"}
+            raise SoilStateError(
+                f'soil state file {path} is not a terrain_soil state: {err}'
+            ) from err
+        needed = {'format', 'signature', 'tile_keys', 'density', 'plastic_density', 'max_stress'}
         if not needed <= set(arrays):
-            raise SoilStateError(f"soil state file {path} lacks {sorted(needed - set(arrays))}")
-        sig = arrays["signature"]
+            raise SoilStateError(f'soil state file {path} lacks {sorted(needed - set(arrays))}')
+        sig = arrays['signature']
         if sig.shape != self._signature().shape or not np.allclose(sig, self._signature()):
             raise SoilStateError(
-                f"soil state file {path} was saved with another grid (resolution, tile size, "
-                "density or layers); load it with the parameters it was saved with"
+                f'soil state file {path} was saved with another grid (resolution, tile size, '
+                'density or layers); load it with the parameters it was saved with'
             )
-        keys = [tuple(int(v) for v in k) for k in arrays["tile_keys"]]
+        keys = [tuple(int(v) for v in k) for k in arrays['tile_keys']]
         capacity = max(self._reserve_tiles, 1 << max(len(keys) - 1, 0).bit_length())
         self._slots = {k: i for i, k in enumerate(keys)}
         self._tile_keys = list(keys)
         self._allocate(capacity)
         n = len(keys)
-        self.density[:n] = arrays["density"]
-        self.plastic_density[:n] = arrays["plastic_density"]
-        self.max_stress[:n] = arrays["max_stress"]
+        self.density[:n] = arrays['density']
+        self.plastic_density[:n] = arrays['plastic_density']
+        self.max_stress[:n] = arrays['max_stress']
         self.last_update_s[:n] = now_s
 
     def reset(self) -> None:

@@ -28,7 +28,6 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-
 from terrain_soil import physics
 from terrain_soil.core.grid import SoilGrid
 from terrain_soil.core.params import ParamError, SCHEMA, TerrainParams
@@ -42,13 +41,20 @@ from terrain_soil.core.stencil import (
 )
 from terrain_soil.core.vehicle import WheelStates
 
-__all__ = ["ModelError", "TerrainModel", "compaction_law"]
+__all__ = ['ModelError', 'TerrainModel', 'compaction_law']
 
 _STRUCTURAL = frozenset(s.name for s in SCHEMA if s.structural)
 # Lateral displacement reported once the tire slides out: K ln(1000).
 _SLIDE_FRACTION = 0.999
 _WHEEL_STATE_FIELDS = (
-    "x_m", "y_m", "heading_rad", "vx_m_s", "vy_m_s", "spin_rad_s", "yaw_rate_rad_s")
+    'x_m',
+    'y_m',
+    'heading_rad',
+    'vx_m_s',
+    'vy_m_s',
+    'spin_rad_s',
+    'yaw_rate_rad_s',
+)
 
 
 class ModelError(ValueError):
@@ -65,10 +71,11 @@ def _wheel_arrays(wheels: WheelStates, n: int) -> tuple[NDArray, ...]:
     except (ValueError, TypeError) as err:
         shapes = {k: np.shape(getattr(wheels, k)) for k in names}
         raise ModelError(
-            f"wheel states must have one entry per wheel ({n}), got {shapes}") from err
+            f'wheel states must have one entry per wheel ({n}), got {shapes}'
+        ) from err
     if not np.isfinite(table).all():
         bad = [k for k, row in zip(names, table) if not np.isfinite(row).all()]
-        raise ModelError(f"wheel states not finite: {', '.join(bad)}")
+        raise ModelError(f'wheel states not finite: {", ".join(bad)}')
     return tuple(table)
 
 
@@ -89,7 +96,7 @@ def compaction_law(params: TerrainParams) -> physics.CompactionLaw:
         reference_saturation=params.reference_saturation,
         saturation_slope_kg_m3=params.saturation_slope_kg_m3,
         rebound_kg_m3=rebound,
-        time_constant_s=params["soil.time_constant_s"],
+        time_constant_s=params['soil.time_constant_s'],
     )
 
 
@@ -102,6 +109,7 @@ class TerrainModel:
     params : TerrainParams or Mapping, optional
         Validated parameters, or a flat schema mapping; defaults to the schema
         defaults (the Stryker on CL soil).
+
     """
 
     def __init__(self, params: TerrainParams | Mapping[str, Any] | None = None) -> None:
@@ -151,34 +159,38 @@ class TerrainModel:
         self._load_n = np.full(self._n, p.wheel_load_n)
         self._load_n.flags.writeable = False
         self._radius_m = p.tire_radius_m
-        self._width_m = v["vehicle.tire_width_m"]
-        self._deflection_m = v["vehicle.tire_deflection_m"]
+        self._width_m = v['vehicle.tire_width_m']
+        self._deflection_m = v['vehicle.tire_deflection_m']
         self._rolling_radius_m = float(
-            physics.rolling_radius_m(self._radius_m, self._deflection_m))
+            physics.rolling_radius_m(self._radius_m, self._deflection_m)
+        )
         self._cohesion_pa = p.cohesion_pa
         self._phi_rad = p.friction_angle_rad
-        self._k_m = v["soil.shear_modulus_m"]
+        self._k_m = v['soil.shear_modulus_m']
         self._gamma = p.unit_weight_n_per_m3
-        self._min_speed = v["model.min_speed_m_s"]
-        self._cerruti = bool(v["model.cerruti"])
-        self._concentration = v["soil.concentration_factor"]
-        self._vehicle_max_speed = v["vehicle.max_speed_m_s"]
+        self._min_speed = v['model.min_speed_m_s']
+        self._cerruti = bool(v['model.cerruti'])
+        self._concentration = v['soil.concentration_factor']
+        self._vehicle_max_speed = v['vehicle.max_speed_m_s']
         self._law = compaction_law(p)
 
     def _new_grid(self) -> SoilGrid:
         p = self._params
         return SoilGrid(
-            p["grid.resolution_m"],
-            p["grid.tile_cells"],
-            p["grid.layer_bottoms_m"],
+            p['grid.resolution_m'],
+            p['grid.tile_cells'],
+            p['grid.layer_bottoms_m'],
             p.bulk_density_kg_m3,
             p.preconsolidation_stress_pa,
-            p["grid.coarsen_depth_ratio"],
+            p['grid.coarsen_depth_ratio'],
         )
 
     def _new_stencils(self) -> StencilCache:
-        return StencilCache(self._grid, width_m=self._width_m,
-                            reach_depth_ratio=self._params["grid.reach_depth_ratio"])
+        return StencilCache(
+            self._grid,
+            width_m=self._width_m,
+            reach_depth_ratio=self._params['grid.reach_depth_ratio'],
+        )
 
     def update_parameters(self, changes: Mapping[str, Any]) -> None:
         """
@@ -188,13 +200,14 @@ class TerrainModel:
         ------
         ParamError
             For an invalid value, or for a structural (read-only) parameter.
+
         """
         structural = sorted(set(changes) & _STRUCTURAL)
         changed = [k for k in structural if changes[k] != self._params[k]]
         if changed:
             raise ParamError(
-                f"{', '.join(changed)} cannot change at run time (they define the soil grid "
-                "or the wheel set); restart with a new parameters file"
+                f'{", ".join(changed)} cannot change at run time (they define the soil grid '
+                'or the wheel set); restart with a new parameters file'
             )
         new = self._params.replace(changes)
         self._params = new
@@ -232,6 +245,7 @@ class TerrainModel:
         -------
         tuple of numpy.ndarray
             (contact length [m], forward offset of the patch centre [m]).
+
         """
         return physics.contact_patch(sinkage_m, self._radius_m, self._deflection_m)
 
@@ -256,10 +270,11 @@ class TerrainModel:
         ModelError
             On a non-positive or non-finite step, or wheel states of the wrong
             shape or not finite. The state is unchanged then.
+
         """
         dt = float(dt_s)
         if not (math.isfinite(dt) and dt > 0.0):
-            raise ModelError(f"step length must be a positive number of seconds, got {dt_s!r}")
+            raise ModelError(f'step length must be a positive number of seconds, got {dt_s!r}')
         n = self._n
         x, y, heading, vx, vy, spin, yaw_rate = _wheel_arrays(wheels, n)
         grid = self._grid
@@ -288,8 +303,9 @@ class TerrainModel:
 
         # Element positions in each patch frame: small numbers, so float32 is exact enough.
         f32 = np.float32
-        xi, eta = patch_frame(ccx, ccy, pcx, pcy, c, s, st.level, st.offset_x_m, st.offset_y_m,
-                              res)
+        xi, eta = patch_frame(
+            ccx, ccy, pcx, pcy, c, s, st.level, st.offset_x_m, st.offset_y_m, res
+        )
         col = lambda a: np.asarray(a, dtype=f32)[:, None]  # noqa: E731 - per-wheel column
         if self._cerruti:
             # The soil carries the reaction of the forces the tire receives.
@@ -297,13 +313,16 @@ class TerrainModel:
         else:
             tx = ty = np.zeros(n)
         if self._concentration == 3.0:
-            sigma = physics.patch_sigma_z(col(pressure), col(tx), col(ty), col(length),
-                                          f32(width), xi, eta, depth)
+            sigma = physics.patch_sigma_z(
+                col(pressure), col(tx), col(ty), col(length), f32(width), xi, eta, depth
+            )
         else:
-            sigma = physics.froehlich_patch_sigma_z(pressure, length, width, xi, eta, depth,
-                                                    self._concentration)
-            sigma = sigma + physics.patch_sigma_z(0.0, col(tx), col(ty), col(length),
-                                                  f32(width), xi, eta, depth)
+            sigma = physics.froehlich_patch_sigma_z(
+                pressure, length, width, xi, eta, depth, self._concentration
+            )
+            sigma = sigma + physics.patch_sigma_z(
+                0.0, col(tx), col(ty), col(length), f32(width), xi, eta, depth
+            )
         sigma = (sigma * valid).ravel().astype(np.float64)
 
         # Stresses of several wheels on one element add up.
@@ -326,9 +345,18 @@ class TerrainModel:
         # that it does not jump as cells enter and leave a patch at an oblique heading.
         u_compression = grid.compression_m(topo.u_thickness_m, rho_new)
         sinkage = covered_sinkage(
-            st.near_patch, xi.reshape(-1), eta.reshape(-1), st.inv_cell_m.reshape(-1),
-            0.5 * length, 0.5 * width, st.owner_layer.reshape(-1), inverse, u_compression,
-            n, grid.n_layers)
+            st.near_patch,
+            xi.reshape(-1),
+            eta.reshape(-1),
+            st.inv_cell_m.reshape(-1),
+            0.5 * length,
+            0.5 * width,
+            st.owner_layer.reshape(-1),
+            inverse,
+            u_compression,
+            n,
+            grid.n_layers,
+        )
 
         result = self._wheel_forces(dt, t1, sinkage, vx, vy, spin, yaw_rate, p_compaction)
         result.extras.update(
@@ -431,13 +459,26 @@ class TerrainModel:
         length, _ = self.contact_patch(self._sinkage)
         energy = self._energy.sum(axis=1)
         return StepResult(
-            time_s=self._time_s, wheel_names=self.wheel_names, sinkage_m=self._sinkage.copy(),
-            force_x_n=zeros, force_y_n=zeros.copy(), force_z_n=zeros.copy(),
-            torque_n_m=zeros.copy(), power_w=zeros.copy(), power_compaction_w=zeros.copy(),
-            power_longitudinal_bulldozing_w=zeros.copy(), power_lateral_bulldozing_w=zeros.copy(),
-            power_shear_w=zeros.copy(), energy_j=energy, slip=zeros.copy(),
-            lateral_displacement_m=zeros.copy(), contact_length_m=length,
-            energy_by_mechanism_j=self._energy.copy(), total_power_w=0.0,
-            total_energy_j=float(energy.sum()), max_turning_speed_m_s=self._vehicle_max_speed,
-            slide_out_margin=1.0, turn_radius_m=1e9,
+            time_s=self._time_s,
+            wheel_names=self.wheel_names,
+            sinkage_m=self._sinkage.copy(),
+            force_x_n=zeros,
+            force_y_n=zeros.copy(),
+            force_z_n=zeros.copy(),
+            torque_n_m=zeros.copy(),
+            power_w=zeros.copy(),
+            power_compaction_w=zeros.copy(),
+            power_longitudinal_bulldozing_w=zeros.copy(),
+            power_lateral_bulldozing_w=zeros.copy(),
+            power_shear_w=zeros.copy(),
+            energy_j=energy,
+            slip=zeros.copy(),
+            lateral_displacement_m=zeros.copy(),
+            contact_length_m=length,
+            energy_by_mechanism_j=self._energy.copy(),
+            total_power_w=0.0,
+            total_energy_j=float(energy.sum()),
+            max_turning_speed_m_s=self._vehicle_max_speed,
+            slide_out_margin=1.0,
+            turn_radius_m=1e9,
         )

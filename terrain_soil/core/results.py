@@ -14,37 +14,37 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["MECHANISMS", "VEHICLE_FIELDS", "WHEEL_FIELDS", "StepResult"]
+__all__ = ['MECHANISMS', 'VEHICLE_FIELDS', 'WHEEL_FIELDS', 'StepResult']
 
 #: The mechanisms of the energy balance, in the column order of
 #: :attr:`StepResult.energy_by_mechanism_j`.
-MECHANISMS = ("compaction", "longitudinal_bulldozing", "lateral_bulldozing", "shear")
+MECHANISMS = ('compaction', 'longitudinal_bulldozing', 'lateral_bulldozing', 'shear')
 
 #: Per-wheel output fields, in the order of :meth:`StepResult.wheel_table`.
 WHEEL_FIELDS = (
-    "sinkage_m",
-    "force_x_n",
-    "force_y_n",
-    "force_z_n",
-    "torque_n_m",
-    "power_w",
-    "power_compaction_w",
-    "power_longitudinal_bulldozing_w",
-    "power_lateral_bulldozing_w",
-    "power_shear_w",
-    "energy_j",
-    "slip",
-    "lateral_displacement_m",
-    "contact_length_m",
+    'sinkage_m',
+    'force_x_n',
+    'force_y_n',
+    'force_z_n',
+    'torque_n_m',
+    'power_w',
+    'power_compaction_w',
+    'power_longitudinal_bulldozing_w',
+    'power_lateral_bulldozing_w',
+    'power_shear_w',
+    'energy_j',
+    'slip',
+    'lateral_displacement_m',
+    'contact_length_m',
 )
 
 #: Vehicle output fields, in the order of :meth:`StepResult.vehicle_row`.
 VEHICLE_FIELDS = (
-    "total_power_w",
-    "total_energy_j",
-    "max_turning_speed_m_s",
-    "slide_out_margin",
-    "turn_radius_m",
+    'total_power_w',
+    'total_energy_j',
+    'max_turning_speed_m_s',
+    'slide_out_margin',
+    'turn_radius_m',
 )
 
 
@@ -87,18 +87,18 @@ class StepResult:
     def wheel_table(self) -> NDArray:
         """Per-wheel outputs as an (n_wheels, len(WHEEL_FIELDS)) float64 array (read-only)."""
         # Built once: the node, the evaluator and the finiteness check all read it.
-        table = self.extras.get("_wheel_table")
+        table = self.extras.get('_wheel_table')
         if table is None:
             table = np.stack([getattr(self, f) for f in WHEEL_FIELDS], axis=1).astype(np.float64)
             table.flags.writeable = False
-            self.extras["_wheel_table"] = table
+            self.extras['_wheel_table'] = table
         return table
 
     def vehicle_row(self) -> NDArray:
         """Vehicle outputs as a float64 array in :data:`VEHICLE_FIELDS` order (read-only)."""
-        row = self.extras.get("_vehicle_row")
+        row = self.extras.get('_vehicle_row')
         if row is None:
             row = np.array([getattr(self, f) for f in VEHICLE_FIELDS], dtype=np.float64)
             row.flags.writeable = False
-            self.extras["_vehicle_row"] = row
+            self.extras['_vehicle_row'] = row
         return row

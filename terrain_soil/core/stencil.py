@@ -27,21 +27,20 @@ from typing import Any
 import numba
 import numpy as np
 from numpy.typing import NDArray
-
 from terrain_soil.core.grid import SoilGrid
 
 __all__ = [
-    "ENTRY",
-    "HEADING_BIN_RAD",
-    "LENGTH_QUANTUM_M",
-    "Stencil",
-    "StencilCache",
-    "StencilSet",
-    "Topology",
-    "covered_sinkage",
-    "patch_bins",
-    "patch_frame",
-    "share_power",
+    'ENTRY',
+    'HEADING_BIN_RAD',
+    'LENGTH_QUANTUM_M',
+    'Stencil',
+    'StencilCache',
+    'StencilSet',
+    'Topology',
+    'covered_sinkage',
+    'patch_bins',
+    'patch_frame',
+    'share_power',
 ]
 
 #: Width of a heading bin; a patch and its rotation by pi share a stencil [rad].
@@ -54,12 +53,22 @@ _PAD_QUANTUM = 16
 
 #: The fields of one stencil entry, and their types: its cell offset and layer, and the
 #: constants of that layer.
-ENTRY = np.dtype([
-    ("dx", np.int64), ("dy", np.int64), ("layer", np.int64), ("level", np.int64),
-    ("depth_m", np.float32), ("offset_x_m", np.float32), ("offset_y_m", np.float32),
-    ("valid", np.float32), ("inv_cell_m", np.float32), ("near", np.bool_),
-    ("thickness_m", np.float64), ("volume_factor", np.float64),
-])
+ENTRY = np.dtype(
+    [
+        ('dx', np.int64),
+        ('dy', np.int64),
+        ('layer', np.int64),
+        ('level', np.int64),
+        ('depth_m', np.float32),
+        ('offset_x_m', np.float32),
+        ('offset_y_m', np.float32),
+        ('valid', np.float32),
+        ('inv_cell_m', np.float32),
+        ('near', np.bool_),
+        ('thickness_m', np.float64),
+        ('volume_factor', np.float64),
+    ]
+)
 
 
 def patch_bins(heading_rad: NDArray, length_m: NDArray) -> tuple[NDArray, NDArray]:
@@ -77,6 +86,7 @@ def patch_bins(heading_rad: NDArray, length_m: NDArray) -> tuple[NDArray, NDArra
     -------
     tuple of numpy.ndarray
         (heading bin in [0, 36), length bin = ceil(length / quantum)), int64.
+
     """
     hbin = (np.mod(heading_rad, math.pi) // HEADING_BIN_RAD).astype(np.int64) % _N_HEADING_BINS
     lbin = np.ceil(length_m / LENGTH_QUANTUM_M).astype(np.int64)
@@ -98,6 +108,7 @@ class Stencil:
         with ``valid`` = 0 and ``near`` False, so that it adds nothing.
     half_extent_cells : int
         Every entry's column lies within this many columns of the centre [-].
+
     """
 
     fields: dict[str, NDArray]
@@ -105,7 +116,7 @@ class Stencil:
     half_extent_cells: int
 
     def __len__(self) -> int:
-        return len(self.fields["dx"])
+        return len(self.fields['dx'])
 
 
 class StencilSet:
@@ -135,6 +146,7 @@ class StencilSet:
         Per entry, ``wheel * n_layers + layer``: the (wheel, layer) sum it adds to.
     near_patch : numpy.ndarray
         Flat indices of the entries that can overlap their patch.
+
     """
 
     def __init__(self, stencils: list[Stencil], n_layers: int, capacity: int) -> None:
@@ -177,6 +189,7 @@ class Topology:
         Per distinct element, undisturbed mass (thickness x cell area x density) [kg].
     u_thickness_m : numpy.ndarray
         Per distinct element, undisturbed layer thickness [m].
+
     """
 
     unique: NDArray
@@ -198,6 +211,7 @@ class StencilCache:
         Patch (tire) width [m].
     reach_depth_ratio : float
         Elements are in reach within this many layer depths of the patch [-].
+
     """
 
     def __init__(self, grid: SoilGrid, *, width_m: float, reach_depth_ratio: float) -> None:
@@ -237,16 +251,33 @@ class StencilCache:
         half_b = 0.5 * self.width_m
         angle = (heading_bin + 0.5) * HEADING_BIN_RAD
         sdx, sdy, lay, near, half_extent = _stencil_cells(
-            half_l, half_b, math.cos(angle), math.sin(angle), math.sin(0.5 * HEADING_BIN_RAD),
-            self._reach, grid.layer_depth_m, grid.layer_cell_m, grid.layer_level)
+            half_l,
+            half_b,
+            math.cos(angle),
+            math.sin(angle),
+            math.sin(0.5 * HEADING_BIN_RAD),
+            self._reach,
+            grid.layer_depth_m,
+            grid.layer_cell_m,
+            grid.layer_level,
+        )
         cell = grid.layer_cell_m[lay]
         values = {
-            "dx": sdx, "dy": sdy, "layer": lay, "level": grid.layer_level[lay],
-            "depth_m": grid.layer_depth_m[lay], "offset_x_m": sdx * cell, "offset_y_m": sdy * cell,
-            "valid": 1.0, "inv_cell_m": 1.0 / cell, "near": near,
-            "thickness_m": grid.layer_thickness_m[lay],
-            "volume_factor":
-                grid.layer_thickness_m[lay] * cell * cell * grid.initial_density_kg_m3,
+            'dx': sdx,
+            'dy': sdy,
+            'layer': lay,
+            'level': grid.layer_level[lay],
+            'depth_m': grid.layer_depth_m[lay],
+            'offset_x_m': sdx * cell,
+            'offset_y_m': sdy * cell,
+            'valid': 1.0,
+            'inv_cell_m': 1.0 / cell,
+            'near': near,
+            'thickness_m': grid.layer_thickness_m[lay],
+            'volume_factor': grid.layer_thickness_m[lay]
+            * cell
+            * cell
+            * grid.initial_density_kg_m3,
         }
         # Padded to a multiple of the quantum: stencils of neighbouring bins then have one
         # length, and the set's capacity rarely has to change. Padding repeats the first
@@ -256,7 +287,7 @@ class StencilCache:
         for name, v in values.items():
             a = np.empty(capacity, dtype=ENTRY[name])
             a[:n] = v
-            pad[name] = {"valid": 0.0, "near": False}.get(name, a[0])
+            pad[name] = {'valid': 0.0, 'near': False}.get(name, a[0])
             a[n:] = pad[name]
             fields[name] = a
         st = Stencil(fields=fields, pad=pad, half_extent_cells=half_extent)
@@ -293,9 +324,12 @@ class StencilCache:
         if key == self._topology_key:
             return self._topology
         u_elem, unique, inverse = grid.stencil_elements(
-            cell_x, cell_y, st.level, st.dx, st.dy, st.layer, st.half_extent_cells)
+            cell_x, cell_y, st.level, st.dx, st.dy, st.layer, st.half_extent_cells
+        )
         topo = Topology(
-            unique=unique, u_elem=u_elem, inverse=inverse,
+            unique=unique,
+            u_elem=u_elem,
+            inverse=inverse,
             u_volume_factor=st.volume_factor.reshape(-1).take(unique),
             u_thickness_m=st.thickness_m.reshape(-1).take(unique),
         )
@@ -305,10 +339,23 @@ class StencilCache:
 
 
 # --- compiled bookkeeping ------------------------------------------------------------
-@numba.njit("Tuple((int64[:], int64[:], int64[:], boolean[:], int64))(float64, float64, float64, "
-            "float64, float64, float64, float64[:], float64[:], int64[:])", cache=True, nogil=True)
-def _stencil_cells(half_length, half_width, cos_heading, sin_heading, sin_half_bin, reach_ratio,
-                   layer_depth, layer_cell, layer_level):  # pragma: no cover - compiled
+@numba.njit(
+    'Tuple((int64[:], int64[:], int64[:], boolean[:], int64))(float64, float64, float64, '
+    'float64, float64, float64, float64[:], float64[:], int64[:])',
+    cache=True,
+    nogil=True,
+)
+def _stencil_cells(
+    half_length,
+    half_width,
+    cos_heading,
+    sin_heading,
+    sin_half_bin,
+    reach_ratio,
+    layer_depth,
+    layer_cell,
+    layer_level,
+):  # pragma: no cover - compiled
     """
     Find the cells of every layer within reach of a patch of one (heading, length) bin.
 
@@ -323,12 +370,16 @@ def _stencil_cells(half_length, half_width, cos_heading, sin_heading, sin_half_b
     -------
     tuple
         (dx, dy, layer, near, half extent in columns of the stencil's reach).
+
     """
     half_diag = math.hypot(half_length, half_width)
     total = 0
     for k in range(layer_depth.shape[0]):
-        margin = (reach_ratio * layer_depth[k] + half_diag * sin_half_bin
-                  + layer_cell[k] * math.sqrt(0.5))
+        margin = (
+            reach_ratio * layer_depth[k]
+            + half_diag * sin_half_bin
+            + layer_cell[k] * math.sqrt(0.5)
+        )
         m = int(math.ceil((half_diag + margin) / layer_cell[k])) + 1
         total += (2 * m + 1) * (2 * m + 1)
     dx = np.empty(total, dtype=np.int64)
@@ -364,11 +415,24 @@ def _stencil_cells(half_length, half_width, cos_heading, sin_heading, sin_half_b
     return dx[:n], dy[:n], layer[:n], near[:n], half_extent
 
 
-@numba.njit("UniTuple(float32[:, :], 2)(int64[:], int64[:], float64[:], float64[:], float64[:], "
-            "float64[:], int64[:, :], float32[:, :], float32[:, :], float64)",
-            cache=True, nogil=True)
-def patch_frame(cell_x, cell_y, centre_x, centre_y, cos_heading, sin_heading, level,
-                offset_x, offset_y, resolution):  # pragma: no cover - compiled
+@numba.njit(
+    'UniTuple(float32[:, :], 2)(int64[:], int64[:], float64[:], float64[:], float64[:], '
+    'float64[:], int64[:, :], float32[:, :], float32[:, :], float64)',
+    cache=True,
+    nogil=True,
+)
+def patch_frame(
+    cell_x,
+    cell_y,
+    centre_x,
+    centre_y,
+    cos_heading,
+    sin_heading,
+    level,
+    offset_x,
+    offset_y,
+    resolution,
+):  # pragma: no cover - compiled
     """
     Every stencil element's position in its patch frame: xi along the heading, eta to its left.
 
@@ -382,6 +446,7 @@ def patch_frame(cell_x, cell_y, centre_x, centre_y, cos_heading, sin_heading, le
     -------
     tuple of numpy.ndarray
         (xi, eta), float32, shaped like ``level`` [m].
+
     """
     rows, width = level.shape
     xi = np.empty((rows, width), dtype=np.float32)
@@ -399,7 +464,7 @@ def patch_frame(cell_x, cell_y, centre_x, centre_y, cos_heading, sin_heading, le
     return xi, eta
 
 
-@numba.njit("float64[:](float64[:], int64[:], float64[:], int64)", cache=True, nogil=True)
+@numba.njit('float64[:](float64[:], int64[:], float64[:], int64)', cache=True, nogil=True)
 def share_power(sigma, inverse, u_power, n_wheels):  # pragma: no cover - compiled
     """
     Per-wheel share of the elements' compaction power [W].
@@ -422,10 +487,25 @@ def share_power(sigma, inverse, u_power, n_wheels):  # pragma: no cover - compil
     return out
 
 
-@numba.njit("float64[:](int64[:], float32[:], float32[:], float32[:], float64[:], float64, "
-            "int64[:], int64[:], float64[:], int64, int64)", cache=True, nogil=True)
-def covered_sinkage(near, xi, eta, inv_cell, half_length, half_width, owner_layer, inverse,
-                    u_compression, n_wheels, n_layers):  # pragma: no cover - compiled
+@numba.njit(
+    'float64[:](int64[:], float32[:], float32[:], float32[:], float64[:], float64, '
+    'int64[:], int64[:], float64[:], int64, int64)',
+    cache=True,
+    nogil=True,
+)
+def covered_sinkage(
+    near,
+    xi,
+    eta,
+    inv_cell,
+    half_length,
+    half_width,
+    owner_layer,
+    inverse,
+    u_compression,
+    n_wheels,
+    n_layers,
+):  # pragma: no cover - compiled
     """
     Sinkage of each wheel [m].
 

@@ -13,10 +13,9 @@ import math
 
 import numpy as np
 from numpy.typing import NDArray
-
 from terrain_soil.core.params import TerrainParams
 
-__all__ = ["WheelStates", "wheel_states_from_vehicle"]
+__all__ = ['WheelStates', 'wheel_states_from_vehicle']
 
 
 @dataclass(frozen=True)
@@ -36,6 +35,7 @@ class WheelStates:
         Wheel spin rate, positive rolling forward [rad/s].
     yaw_rate_rad_s : numpy.ndarray
         Yaw rate of the vehicle the wheel belongs to [rad/s].
+
     """
 
     x_m: NDArray
@@ -78,9 +78,10 @@ def wheel_states_from_vehicle(
     Returns
     -------
     WheelStates
+
     """
-    wx = np.asarray(params["vehicle.wheel_x_m"], dtype=float)
-    wy = np.asarray(params["vehicle.wheel_y_m"], dtype=float)
+    wx = np.asarray(params['vehicle.wheel_x_m'], dtype=float)
+    wy = np.asarray(params['vehicle.wheel_y_m'], dtype=float)
     steer = np.zeros_like(wx) if steer_rad is None else np.asarray(steer_rad, dtype=float)
     c, s = math.cos(yaw_rad), math.sin(yaw_rad)
     # Velocity of each wheel centre in the base frame: v + omega x r.

@@ -18,29 +18,28 @@ only makes the demo take longer instead of changing the physics.
 from __future__ import annotations
 
 import argparse
+from collections.abc import Sequence
+from pathlib import Path
 import signal
 import subprocess
 import sys
 import time
-from collections.abc import Sequence
-from pathlib import Path
 from types import FrameType
 from typing import Any
 
 import numpy as np
-
 from terrain_soil.bag.typestore import jazzy_typestore
 from terrain_soil.bag.writer import OUTPUT_BAG_NAME
 from terrain_soil.bridge.messages import decode_soil_map
+from terrain_soil.bridge.topics import load_topic_config, msg_config_dir, TopicSpec
+from terrain_soil.core.params import ParamError, TerrainParams
+from terrain_soil.demo.scenarios import DEFAULT_SCENARIO, get_scenario, ScenarioError
 from terrain_soil.report.log import log_from_output_messages
 from terrain_soil.report.outputs import write_outputs
 from terrain_soil.report.summary import format_wheel_table, summarize
-from terrain_soil.bridge.topics import TopicSpec, load_topic_config, msg_config_dir
 from terrain_soil.ros.env import loopback_env, reserve_domain_id, set_loopback_env
-from terrain_soil.core.params import ParamError, TerrainParams
-from terrain_soil.demo.scenarios import DEFAULT_SCENARIO, ScenarioError, get_scenario
 
-__all__ = ["DemoError", "build_parser", "main", "run_demo"]
+__all__ = ['DemoError', 'build_parser', 'main', 'run_demo']
 
 
 class DemoError(RuntimeError):
@@ -49,25 +48,43 @@ class DemoError(RuntimeError):
 
 def default_params_file() -> Path:
     """``config/stryker_cl.yaml`` of the installed share or the source tree."""
-    return msg_config_dir().parent / "config" / "stryker_cl.yaml"
+    return msg_config_dir().parent / 'config' / 'stryker_cl.yaml'
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The ``terrain-soil-demo`` argument parser."""
     p = argparse.ArgumentParser(
-        prog="terrain-soil-demo",
-        description="Run the terrain node with the demo vehicle on a scenario (loopback only) and "
-                    "write the node's outputs, a per-wheel table, wheels.csv, summary.json and plots.")
-    p.add_argument("--out", type=Path, default=Path("out/demo"), help="output folder (default out/demo)")
-    p.add_argument("--params", type=Path, default=None,
-                   help="parameters file (default config/stryker_cl.yaml)")
-    p.add_argument("--scenario", default=DEFAULT_SCENARIO, help=f"scenario (default {DEFAULT_SCENARIO})")
-    p.add_argument("--duration-s", type=float, default=None,
-                   help="cut the scenario after this much simulated time [s]")
-    p.add_argument("--real-time-factor", type=float, default=1.0,
-                   help="simulated seconds per wall second [-]")
-    p.add_argument("--timeout-s", type=float, default=None,
-                   help="wall-time limit of the drive (default: 3 x the scenario + 60 s) [s]")
+        prog='terrain-soil-demo',
+        description='Run the terrain node with the demo vehicle on a scenario (loopback only) and '
+        "write the node's outputs, a per-wheel table, wheels.csv, summary.json and plots.",
+    )
+    p.add_argument(
+        '--out', type=Path, default=Path('out/demo'), help='output folder (default out/demo)'
+    )
+    p.add_argument(
+        '--params',
+        type=Path,
+        default=None,
+        help='parameters file (default config/stryker_cl.yaml)',
+    )
+    p.add_argument(
+        '--scenario', default=DEFAULT_SCENARIO, help=f'scenario (default {DEFAULT_SCENARIO})'
+    )
+    p.add_argument(
+        '--duration-s',
+        type=float,
+        default=None,
+        help='cut the scenario after this much simulated time [s]',
+    )
+    p.add_argument(
+        '--real-time-factor', type=float, default=1.0, help='simulated seconds per wall second [-]'
+    )
+    p.add_argument(
+        '--timeout-s',
+        type=float,
+        default=None,
+        help='wall-time limit of the drive (default: 3 x the scenario + 60 s) [s]',
+    )
     return p
 
 
@@ -77,14 +94,15 @@ class _Recorder:
     def __init__(self, params: TerrainParams) -> None:
         from terrain_soil.ros.replay import OutputRecorder, SimTimeSidecar
 
-        self._sidecar = SimTimeSidecar("terrain_soil_demo_recorder")
+        self._sidecar = SimTimeSidecar('terrain_soil_demo_recorder')
         self.outputs = OutputRecorder(self._sidecar.node, params, record_poses=True)
         self._sidecar.start()
 
     def wait_for_node(self, topic: str, timeout_s: float) -> None:
         if not self._sidecar.wait_for_publisher(topic, timeout_s):
-            raise DemoError(f"the terrain node did not come up: nobody publishes {topic} after "
-                            f"{timeout_s:g} s")
+            raise DemoError(
+                f'the terrain node did not come up: nobody publishes {topic} after {timeout_s:g} s'
+            )
 
     def close(self) -> None:
         self._sidecar.close()
@@ -107,15 +125,26 @@ def _rut_columns(maps: list[tuple[int, Any]], resolution_m: float) -> dict[str, 
     newest: dict[tuple[int, int], tuple[float, float, float]] = {}
     for _, cloud in maps:
         points = decode_soil_map(cloud)
-        for x, y, rut in zip(points["x_m"], points["y_m"], points["rut_depth_m"]):
-            newest[(int(np.floor(x / resolution_m)), int(np.floor(y / resolution_m)))] = (x, y, rut)
+        for x, y, rut in zip(points['x_m'], points['y_m'], points['rut_depth_m']):
+            newest[(int(np.floor(x / resolution_m)), int(np.floor(y / resolution_m)))] = (
+                x,
+                y,
+                rut,
+            )
     values = np.array(list(newest.values()), dtype=float).reshape(-1, 3)
-    return {"x_m": values[:, 0], "y_m": values[:, 1], "rut_depth_m": values[:, 2]}
+    return {'x_m': values[:, 0], 'y_m': values[:, 1], 'rut_depth_m': values[:, 2]}
 
 
-def run_demo(out_dir: Path, params_file: Path, *, scenario: str = DEFAULT_SCENARIO,
-             duration_s: float | None = None, real_time_factor: float = 1.0,
-             timeout_s: float | None = None, stream: Any = sys.stdout) -> dict[str, Any]:
+def run_demo(
+    out_dir: Path,
+    params_file: Path,
+    *,
+    scenario: str = DEFAULT_SCENARIO,
+    duration_s: float | None = None,
+    real_time_factor: float = 1.0,
+    timeout_s: float | None = None,
+    stream: Any = sys.stdout,
+) -> dict[str, Any]:
     """
     Run the node and the demo vehicle, record, and write the outputs.
 
@@ -145,8 +174,8 @@ def run_demo(out_dir: Path, params_file: Path, *, scenario: str = DEFAULT_SCENAR
     ------
     DemoError
         When a process fails or the drive does not finish in time.
-    """
 
+    """
     params = TerrainParams.from_yaml(params_file)
     plan = get_scenario(scenario)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -155,36 +184,64 @@ def run_demo(out_dir: Path, params_file: Path, *, scenario: str = DEFAULT_SCENAR
     set_loopback_env(domain)
     env = loopback_env(domain)
     cfg = load_topic_config()
-    node_cmd = [sys.executable, "-m", "terrain_soil.ros.node", "--ros-args", "--params-file",
-                str(params_file), "-p", "use_sim_time:=true"]
-    vehicle_cmd = [sys.executable, "-m", "terrain_soil.demo.vehicle", "--scenario", plan.name,
-                   "--params", str(params_file), "--real-time-factor", str(real_time_factor)]
+    node_cmd = [
+        sys.executable,
+        '-m',
+        'terrain_soil.ros.node',
+        '--ros-args',
+        '--params-file',
+        str(params_file),
+        '-p',
+        'use_sim_time:=true',
+    ]
+    vehicle_cmd = [
+        sys.executable,
+        '-m',
+        'terrain_soil.demo.vehicle',
+        '--scenario',
+        plan.name,
+        '--params',
+        str(params_file),
+        '--real-time-factor',
+        str(real_time_factor),
+    ]
     if duration_s is not None:
-        vehicle_cmd += ["--duration-s", str(duration_s)]
-    sim_s = duration_s if duration_s is not None else plan.length_m / max(
-        abs(leg.speed_m_s) for leg in plan.legs) + 10.0
+        vehicle_cmd += ['--duration-s', str(duration_s)]
+    sim_s = (
+        duration_s
+        if duration_s is not None
+        else plan.length_m / max(abs(leg.speed_m_s) for leg in plan.legs) + 10.0
+    )
     limit_s = timeout_s if timeout_s is not None else 3.0 * sim_s / real_time_factor + 60.0
-    logs = out_dir / "logs"
+    logs = out_dir / 'logs'
     logs.mkdir(exist_ok=True)
     node_proc = vehicle_proc = None
     recorder = None
     try:
-        with open(logs / "node.log", "wb") as node_log, open(logs / "vehicle.log", "wb") as vehicle_log:
-            node_proc = subprocess.Popen(node_cmd, env=env, stdout=node_log, stderr=subprocess.STDOUT)
+        with (
+            open(logs / 'node.log', 'wb') as node_log,
+            open(logs / 'vehicle.log', 'wb') as vehicle_log,
+        ):
+            node_proc = subprocess.Popen(
+                node_cmd, env=env, stdout=node_log, stderr=subprocess.STDOUT
+            )
             recorder = _Recorder(params)
             recorder.wait_for_node(cfg.wheel_snapshot.topic, 60.0)
-            vehicle_proc = subprocess.Popen(vehicle_cmd, env=env, stdout=vehicle_log,
-                                            stderr=subprocess.STDOUT)
+            vehicle_proc = subprocess.Popen(
+                vehicle_cmd, env=env, stdout=vehicle_log, stderr=subprocess.STDOUT
+            )
             try:
                 code = vehicle_proc.wait(timeout=limit_s)
             except subprocess.TimeoutExpired as err:
-                raise DemoError(f"the drive did not finish within {limit_s:.0f} s of wall time; see "
-                                f"{logs}") from err
+                raise DemoError(
+                    f'the drive did not finish within {limit_s:.0f} s of wall time; see {logs}'
+                ) from err
             if code != 0:
-                raise DemoError(f"the demo vehicle exited with {code}; see {logs / 'vehicle.log'}")
+                raise DemoError(f'the demo vehicle exited with {code}; see {logs / "vehicle.log"}')
             if node_proc.poll() is not None:
-                raise DemoError(f"the terrain node exited with {node_proc.returncode}; see "
-                                f"{logs / 'node.log'}")
+                raise DemoError(
+                    f'the terrain node exited with {node_proc.returncode}; see {logs / "node.log"}'
+                )
             # The node's last outputs are still on their way.
             time.sleep(1.0)
             _stop(node_proc)
@@ -199,28 +256,40 @@ def run_demo(out_dir: Path, params_file: Path, *, scenario: str = DEFAULT_SCENAR
     store = jazzy_typestore()
 
     def decode(spec: TopicSpec) -> list[tuple[int, Any]]:
-        return [(t, store.deserialize_cdr(raw, spec.type)) for t, raw in recorded.messages[spec.topic]]
+        return [
+            (t, store.deserialize_cdr(raw, spec.type)) for t, raw in recorded.messages[spec.topic]
+        ]
 
     snapshots, totals = decode(cfg.wheel_snapshot), decode(cfg.vehicle_totals)
     if not snapshots:
-        raise DemoError(f"the terrain node sent no snapshots; see {logs / 'node.log'}")
-    log = log_from_output_messages(params.wheel_names, snapshots, totals,
-                                            poses=sorted(recorder.outputs.poses))
-    resolution = params["grid.resolution_m"]
+        raise DemoError(f'the terrain node sent no snapshots; see {logs / "node.log"}')
+    log = log_from_output_messages(
+        params.wheel_names, snapshots, totals, poses=sorted(recorder.outputs.poses)
+    )
+    resolution = params['grid.resolution_m']
     columns = _rut_columns(decode(cfg.soil_map), resolution)
     span_s = (snapshots[-1][0] - snapshots[0][0]) * 1e-9
-    summary = summarize(log, duration_s=span_s, rate_hz=params["update_rate_hz"], extra={
-        "scenario": plan.name, "source": "live: terrain_soil node with terrain_soil_demo_vehicle",
-        "notes": ["input rejections are counted by the node (see its /diagnostics)"],
-    })
-    files = [bag_path] + write_outputs(out_dir, log, summary, None, title=plan.name,
-                                                rut_columns=columns, resolution_m=resolution)
-    print(f"scenario {plan.name}: {plan.description}", file=stream)
-    print(f"{summary['steps']} node ticks over {span_s:.2f} s of simulated time, "
-          f"{summary['distance_m']:.2f} m driven, {1e-3 * summary['energy_j']:.2f} kJ into the soil",
-          file=stream)
+    summary = summarize(
+        log,
+        duration_s=span_s,
+        rate_hz=params['update_rate_hz'],
+        extra={
+            'scenario': plan.name,
+            'source': 'live: terrain_soil node with terrain_soil_demo_vehicle',
+            'notes': ['input rejections are counted by the node (see its /diagnostics)'],
+        },
+    )
+    files = [bag_path] + write_outputs(
+        out_dir, log, summary, None, title=plan.name, rut_columns=columns, resolution_m=resolution
+    )
+    print(f'scenario {plan.name}: {plan.description}', file=stream)
+    print(
+        f'{summary["steps"]} node ticks over {span_s:.2f} s of simulated time, '
+        f'{summary["distance_m"]:.2f} m driven, {1e-3 * summary["energy_j"]:.2f} kJ into the soil',
+        file=stream,
+    )
     print(format_wheel_table(summary), file=stream)
-    print(f"wrote {', '.join(p.name for p in files)} to {out_dir}", file=stream)
+    print(f'wrote {", ".join(p.name for p in files)} to {out_dir}', file=stream)
     return summary
 
 
@@ -234,19 +303,24 @@ def main(argv: Sequence[str] | None = None) -> int:
     # SIGTERM unwinds like Ctrl-C, so the finally blocks stop the subprocesses.
     signal.signal(signal.SIGTERM, _raise_exit)
     try:
-        run_demo(args.out, args.params or default_params_file(), scenario=args.scenario,
-                 duration_s=args.duration_s, real_time_factor=args.real_time_factor,
-                 timeout_s=args.timeout_s)
+        run_demo(
+            args.out,
+            args.params or default_params_file(),
+            scenario=args.scenario,
+            duration_s=args.duration_s,
+            real_time_factor=args.real_time_factor,
+            timeout_s=args.timeout_s,
+        )
     except (ParamError, ScenarioError) as err:
-        print(f"terrain-soil-demo: error: {err}", file=sys.stderr)
+        print(f'terrain-soil-demo: error: {err}', file=sys.stderr)
         return 2
     except DemoError as err:
-        print(f"terrain-soil-demo: error: {err}", file=sys.stderr)
+        print(f'terrain-soil-demo: error: {err}', file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         return 130
     return 0
 
 
-if __name__ == "__main__":
+if __name__ == '__main__':
     sys.exit(main())

@@ -15,33 +15,32 @@ This module uses NumPy only: the demo vehicle (rclpy) and the bag writer
 
 from __future__ import annotations
 
-import math
-import re
 from collections.abc import Iterator
 from dataclasses import dataclass, field
+import math
+import re
 
 import numpy as np
 from numpy.typing import NDArray
-
 from terrain_soil.core.params import TerrainParams
 from terrain_soil.physics import STANDARD_GRAVITY_M_S2
 
 __all__ = [
-    "DEFAULT_SCENARIO",
-    "Leg",
-    "Sample",
-    "Scenario",
-    "ScenarioError",
-    "ScenarioRunner",
-    "get_scenario",
-    "run_scenario",
-    "scenario_names",
+    'DEFAULT_SCENARIO',
+    'Leg',
+    'Sample',
+    'Scenario',
+    'ScenarioError',
+    'ScenarioRunner',
+    'get_scenario',
+    'run_scenario',
+    'scenario_names',
 ]
 
 #: The scenario of ``terrain-soil-demo`` and of ``terrain_soil_demo_vehicle`` without --scenario.
-DEFAULT_SCENARIO = "figure_eight"
+DEFAULT_SCENARIO = 'figure_eight'
 
-_CIRCLE_RE = re.compile(r"^circle_r(?P<radius>\d+(?:\.\d+)?)_v(?P<speed>\d+(?:\.\d+)?)$")
+_CIRCLE_RE = re.compile(r'^circle_r(?P<radius>\d+(?:\.\d+)?)_v(?P<speed>\d+(?:\.\d+)?)$')
 
 
 class ScenarioError(ValueError):
@@ -61,6 +60,7 @@ class Leg:
         Path curvature, positive turning left [1/m].
     speed_m_s : float
         Cruise speed on the leg; negative drives it in reverse [m/s].
+
     """
 
     length_m: float
@@ -84,6 +84,7 @@ class Scenario:
         and at the end.
     accel_m_s2, decel_m_s2 : float
         Largest planned acceleration and braking [m/s^2].
+
     """
 
     name: str
@@ -117,6 +118,7 @@ class Sample:
         Integrated spin angle of every wheel (JointState position) [rad].
     drive_force_n : float
         Drive force the speed controller commands (0 in kinematic mode) [N].
+
     """
 
     time_s: float
@@ -148,37 +150,51 @@ def _figure_eight(radius_m: float, speed_m_s: float, crossing_deg: float) -> tup
 def _circle(radius_m: float, speed_m_s: float) -> Scenario:
     if not (10.0 <= radius_m <= 50.0 and 0.5 <= speed_m_s <= 10.0):
         raise ScenarioError(
-            f"circle radius {radius_m} m / speed {speed_m_s} m/s out of range; "
-            "use circle_r<10..50>_v<0.5..10>"
+            f'circle radius {radius_m} m / speed {speed_m_s} m/s out of range; '
+            'use circle_r<10..50>_v<0.5..10>'
         )
     # Run-up straight, one full circle, then back onto the entry rut.
-    legs = (Leg(5.0, 0.0, speed_m_s), Leg(2.0 * math.pi * radius_m, 1.0 / radius_m, speed_m_s),
-            Leg(5.0, 0.0, speed_m_s))
-    return Scenario(f"circle_r{radius_m:g}_v{speed_m_s:g}",
-                    f"a full left circle of radius {radius_m:g} m at {speed_m_s:g} m/s", legs)
+    legs = (
+        Leg(5.0, 0.0, speed_m_s),
+        Leg(2.0 * math.pi * radius_m, 1.0 / radius_m, speed_m_s),
+        Leg(5.0, 0.0, speed_m_s),
+    )
+    return Scenario(
+        f'circle_r{radius_m:g}_v{speed_m_s:g}',
+        f'a full left circle of radius {radius_m:g} m at {speed_m_s:g} m/s',
+        legs,
+    )
 
 
 def _named() -> dict[str, Scenario]:
     scenarios = [
         Scenario(
-            "figure_eight",
-            "about 20 s: a figure-eight of 5.5 m loops at 4.5 m/s that crosses its own rut twice",
+            'figure_eight',
+            'about 20 s: a figure-eight of 5.5 m loops at 4.5 m/s that crosses its own rut twice',
             _figure_eight(5.5, 4.5, 60.0),
         ),
         Scenario(
-            "straight_passes",
-            "three 20 m passes over the same track at 3 m/s: forward, reverse, forward",
+            'straight_passes',
+            'three 20 m passes over the same track at 3 m/s: forward, reverse, forward',
             (Leg(20.0, 0.0, 3.0), Leg(20.0, 0.0, -3.0), Leg(20.0, 0.0, 3.0)),
         ),
         Scenario(
-            "lap",
-            "a 12 m-radius stadium lap at 4 m/s that drives on over its starting rut",
-            (Leg(15.0, 0.0, 4.0), Leg(math.pi * 12.0, 1.0 / 12.0, 4.0), Leg(15.0, 0.0, 4.0),
-             Leg(math.pi * 12.0, 1.0 / 12.0, 4.0), Leg(10.0, 0.0, 4.0)),
+            'lap',
+            'a 12 m-radius stadium lap at 4 m/s that drives on over its starting rut',
+            (
+                Leg(15.0, 0.0, 4.0),
+                Leg(math.pi * 12.0, 1.0 / 12.0, 4.0),
+                Leg(15.0, 0.0, 4.0),
+                Leg(math.pi * 12.0, 1.0 / 12.0, 4.0),
+                Leg(10.0, 0.0, 4.0),
+            ),
         ),
-        Scenario("short_straight", "a 6 m straight at 3 m/s (tests)", (Leg(6.0, 0.0, 3.0),)),
-        Scenario("short_turn", "a 10 m left arc of radius 10 m at 3 m/s (tests)",
-                 (Leg(2.0, 0.0, 3.0), Leg(10.0, 0.1, 3.0))),
+        Scenario('short_straight', 'a 6 m straight at 3 m/s (tests)', (Leg(6.0, 0.0, 3.0),)),
+        Scenario(
+            'short_turn',
+            'a 10 m left arc of radius 10 m at 3 m/s (tests)',
+            (Leg(2.0, 0.0, 3.0), Leg(10.0, 0.1, 3.0)),
+        ),
     ]
     for radius in (10, 25, 50):
         for speed in (1.5, 3, 6):
@@ -208,13 +224,14 @@ def get_scenario(name: str) -> Scenario:
     ------
     ScenarioError
         For an unknown name.
+
     """
     if name in _SCENARIOS:
         return _SCENARIOS[name]
     match = _CIRCLE_RE.match(name)
     if match:
-        return _circle(float(match["radius"]), float(match["speed"]))
-    raise ScenarioError(f"unknown scenario {name!r}; choose one of {', '.join(_SCENARIOS)}")
+        return _circle(float(match['radius']), float(match['speed']))
+    raise ScenarioError(f'unknown scenario {name!r}; choose one of {", ".join(_SCENARIOS)}')
 
 
 @dataclass
@@ -239,6 +256,7 @@ class ScenarioRunner:
         Largest drive force per unit mass the powertrain gives [m/s^2].
     start_pose : (float, float, float), default (0, 0, 0)
         Base pose (x [m], y [m], yaw [rad]) where the path starts.
+
     """
 
     scenario: Scenario
@@ -258,9 +276,9 @@ class ScenarioRunner:
 
     def __post_init__(self) -> None:
         p = self.params
-        self._wx = np.asarray(p["vehicle.wheel_x_m"], dtype=float)
-        self._wy = np.asarray(p["vehicle.wheel_y_m"], dtype=float)
-        self._rolling_radius_m = p.tire_radius_m - p["vehicle.tire_deflection_m"]
+        self._wx = np.asarray(p['vehicle.wheel_x_m'], dtype=float)
+        self._wy = np.asarray(p['vehicle.wheel_y_m'], dtype=float)
+        self._rolling_radius_m = p.tire_radius_m - p['vehicle.tire_deflection_m']
         self.mass_kg = p.vehicle_weight_n / STANDARD_GRAVITY_M_S2
         self._angle = np.zeros(len(self._wx))
         self._t_s = self.start_time_s
@@ -276,7 +294,8 @@ class ScenarioRunner:
         if self._leg + 1 >= len(legs):
             return True
         return math.copysign(1.0, legs[self._leg + 1].speed_m_s) != math.copysign(
-            1.0, legs[self._leg].speed_m_s)
+            1.0, legs[self._leg].speed_m_s
+        )
 
     def planned_speed_m_s(self, dt_s: float) -> float:
         """Signed speed the planner asks for after ``dt_s``: ramps, cruise and stopping [m/s]."""
@@ -319,6 +338,7 @@ class ScenarioRunner:
         -------
         Sample
             The vehicle after the step.
+
         """
         planned = self.planned_speed_m_s(dt_s)
         planned_accel = (planned - self._v_ref_m_s) / dt_s
@@ -365,22 +385,32 @@ class ScenarioRunner:
         return self.finished
 
 
-def _arc(pose: tuple[float, float, float], ds_m: float, k_1_m: float) -> tuple[float, float, float]:
+def _arc(
+    pose: tuple[float, float, float], ds_m: float, k_1_m: float
+) -> tuple[float, float, float]:
     """Pose after a signed distance ``ds_m`` (negative: reversing) along an arc of curvature ``k_1_m``."""
     x, y, yaw = pose
     dyaw = k_1_m * ds_m
     if abs(dyaw) < 1e-12:
         return x + ds_m * math.cos(yaw), y + ds_m * math.sin(yaw), yaw
     r = ds_m / dyaw
-    return (x + r * (math.sin(yaw + dyaw) - math.sin(yaw)),
-            y - r * (math.cos(yaw + dyaw) - math.cos(yaw)),
-            yaw + dyaw)
+    return (
+        x + r * (math.sin(yaw + dyaw) - math.sin(yaw)),
+        y - r * (math.cos(yaw + dyaw) - math.cos(yaw)),
+        yaw + dyaw,
+    )
 
 
-def run_scenario(scenario: Scenario, params: TerrainParams, *, rate_hz: float = 50.0,
-                 start_time_s: float = 1.0, duration_s: float | None = None,
-                 hold_s: float = 0.5,
-                 start_pose: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> Iterator[Sample]:
+def run_scenario(
+    scenario: Scenario,
+    params: TerrainParams,
+    *,
+    rate_hz: float = 50.0,
+    start_time_s: float = 1.0,
+    duration_s: float | None = None,
+    hold_s: float = 0.5,
+    start_pose: tuple[float, float, float] = (0.0, 0.0, 0.0),
+) -> Iterator[Sample]:
     """
     The kinematic time series of a scenario, one sample every ``1 / rate_hz``.
 
@@ -404,9 +434,10 @@ def run_scenario(scenario: Scenario, params: TerrainParams, *, rate_hz: float = 
     Yields
     ------
     Sample
+
     """
     if not (rate_hz > 0.0 and math.isfinite(rate_hz)):
-        raise ScenarioError(f"rate must be a positive number of Hz, got {rate_hz!r}")
+        raise ScenarioError(f'rate must be a positive number of Hz, got {rate_hz!r}')
     runner = ScenarioRunner(scenario, params, start_time_s=start_time_s, start_pose=start_pose)
     dt = 1.0 / rate_hz
     k = 0
@@ -422,6 +453,14 @@ def run_scenario(scenario: Scenario, params: TerrainParams, *, rate_hz: float = 
             hold_steps -= 1
         sample = runner.advance(dt)
         # Stamps from the step count, so no rounding drift accumulates.
-        yield Sample(start_time_s + k * dt, sample.x_m, sample.y_m, sample.yaw_rad, sample.vx_m_s,
-                     sample.yaw_rate_rad_s, sample.spin_rad_s, sample.wheel_angle_rad,
-                     sample.drive_force_n)
+        yield Sample(
+            start_time_s + k * dt,
+            sample.x_m,
+            sample.y_m,
+            sample.yaw_rad,
+            sample.vx_m_s,
+            sample.yaw_rate_rad_s,
+            sample.spin_rad_s,
+            sample.wheel_angle_rad,
+            sample.drive_force_n,
+        )

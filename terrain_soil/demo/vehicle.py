@@ -19,62 +19,98 @@ The kinematics live in :mod:`terrain_soil.demo.scenarios`; this module is an ada
 from __future__ import annotations
 
 import argparse
-import sys
 from collections.abc import Sequence
 from pathlib import Path
+import sys
 from typing import Any
 
 import numpy as np
-
 from terrain_soil.bridge.input_messages import clock_msg, sample_input_msgs
 from terrain_soil.bridge.topics import load_topic_config
 from terrain_soil.core.params import ParamError, TerrainParams
-from terrain_soil.ros.env import loopback_env_missing
 from terrain_soil.demo.scenarios import (
     DEFAULT_SCENARIO,
-    ScenarioError,
-    ScenarioRunner,
     get_scenario,
     run_scenario,
     scenario_names,
+    ScenarioError,
+    ScenarioRunner,
 )
+from terrain_soil.ros.env import loopback_env_missing
 
-__all__ = ["build_parser", "main"]
+__all__ = ['build_parser', 'main']
 
-NODE_NAME = "terrain_soil_demo_vehicle"
+NODE_NAME = 'terrain_soil_demo_vehicle'
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The command-line parser (ROS arguments after ``--ros-args`` are left to rclpy)."""
     p = argparse.ArgumentParser(
-        prog="terrain_soil_demo_vehicle",
-        description="A Stryker-like 8x8 demo vehicle: publishes /clock, JointState and Odometry for "
-                    "a scenario (closed loop on the terrain node's wheel wrenches), or writes the "
-                    "scenario to a bag.")
-    p.add_argument("--scenario", default=DEFAULT_SCENARIO,
-                   help=f"scenario name (default {DEFAULT_SCENARIO}; --list shows all)")
-    p.add_argument("--list", action="store_true", help="list the scenarios and exit")
-    p.add_argument("--params", type=Path, default=None,
-                   help="parameters file of the vehicle (default: the schema's Stryker)")
-    p.add_argument("--rate-hz", type=float, default=50.0,
-                   help="rate of the clock, JointState and Odometry [Hz]")
-    p.add_argument("--clock-rate-hz", type=float, default=100.0,
-                   help="rate of /clock and of the vehicle dynamics in the live run; a multiple of "
-                        "--rate-hz, and at least the node's update_rate_hz so that every node tick "
-                        "sees its own clock step [Hz]")
-    p.add_argument("--duration-s", type=float, default=None,
-                   help="stop after this much simulated time even if the scenario goes on [s]")
-    p.add_argument("--write-bag", type=Path, default=None, metavar="DIR",
-                   help="write the scenario to this rosbag2 folder instead of publishing")
-    p.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap",
-                   help="storage of --write-bag")
-    p.add_argument("--open-loop", action="store_true",
-                   help="ignore the terrain node's wrenches (drive the planned speed)")
-    p.add_argument("--real-time-factor", type=float, default=1.0,
-                   help="simulated seconds per wall second of the live run [-]")
-    p.add_argument("--start-delay-s", type=float, default=1.0,
-                   help="wall time to stand still once the terrain node is seen (up to 30 s of "
-                        "waiting for it), so that it matches every topic before the drive [s]")
+        prog='terrain_soil_demo_vehicle',
+        description='A Stryker-like 8x8 demo vehicle: publishes /clock, JointState and Odometry for '
+        "a scenario (closed loop on the terrain node's wheel wrenches), or writes the "
+        'scenario to a bag.',
+    )
+    p.add_argument(
+        '--scenario',
+        default=DEFAULT_SCENARIO,
+        help=f'scenario name (default {DEFAULT_SCENARIO}; --list shows all)',
+    )
+    p.add_argument('--list', action='store_true', help='list the scenarios and exit')
+    p.add_argument(
+        '--params',
+        type=Path,
+        default=None,
+        help="parameters file of the vehicle (default: the schema's Stryker)",
+    )
+    p.add_argument(
+        '--rate-hz',
+        type=float,
+        default=50.0,
+        help='rate of the clock, JointState and Odometry [Hz]',
+    )
+    p.add_argument(
+        '--clock-rate-hz',
+        type=float,
+        default=100.0,
+        help='rate of /clock and of the vehicle dynamics in the live run; a multiple of '
+        "--rate-hz, and at least the node's update_rate_hz so that every node tick "
+        'sees its own clock step [Hz]',
+    )
+    p.add_argument(
+        '--duration-s',
+        type=float,
+        default=None,
+        help='stop after this much simulated time even if the scenario goes on [s]',
+    )
+    p.add_argument(
+        '--write-bag',
+        type=Path,
+        default=None,
+        metavar='DIR',
+        help='write the scenario to this rosbag2 folder instead of publishing',
+    )
+    p.add_argument(
+        '--storage', choices=('mcap', 'sqlite3'), default='mcap', help='storage of --write-bag'
+    )
+    p.add_argument(
+        '--open-loop',
+        action='store_true',
+        help="ignore the terrain node's wrenches (drive the planned speed)",
+    )
+    p.add_argument(
+        '--real-time-factor',
+        type=float,
+        default=1.0,
+        help='simulated seconds per wall second of the live run [-]',
+    )
+    p.add_argument(
+        '--start-delay-s',
+        type=float,
+        default=1.0,
+        help='wall time to stand still once the terrain node is seen (up to 30 s of '
+        'waiting for it), so that it matches every topic before the drive [s]',
+    )
     return p
 
 
@@ -86,22 +122,28 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run the demo vehicle; 0 on success, 2 for bad options."""
     argv = list(sys.argv[1:] if argv is None else argv)
     ros_args: list[str] = []
-    if "--ros-args" in argv:
-        cut = argv.index("--ros-args")
+    if '--ros-args' in argv:
+        cut = argv.index('--ros-args')
         argv, ros_args = argv[:cut], argv[cut:]
     args = build_parser().parse_args(argv)
     if args.list:
         for name in scenario_names():
-            print(f"{name:<20} {get_scenario(name).description}")
+            print(f'{name:<20} {get_scenario(name).description}')
         return 0
     try:
         params = _params(args.params)
         scenario = get_scenario(args.scenario)
-        if not (args.rate_hz > 0.0 and args.real_time_factor > 0.0 and args.clock_rate_hz >= args.rate_hz):
-            raise ScenarioError("--rate-hz and --real-time-factor must be positive and "
-                                "--clock-rate-hz at least --rate-hz")
+        if not (
+            args.rate_hz > 0.0
+            and args.real_time_factor > 0.0
+            and args.clock_rate_hz >= args.rate_hz
+        ):
+            raise ScenarioError(
+                '--rate-hz and --real-time-factor must be positive and '
+                '--clock-rate-hz at least --rate-hz'
+            )
     except (ParamError, ScenarioError) as err:
-        print(f"terrain_soil_demo_vehicle: error: {err}", file=sys.stderr)
+        print(f'terrain_soil_demo_vehicle: error: {err}', file=sys.stderr)
         return 2
     if args.write_bag is not None:
         return _write_bag(args, params, scenario)
@@ -114,30 +156,39 @@ def _write_bag(args: argparse.Namespace, params: TerrainParams, scenario: Any) -
     from terrain_soil.bag.writer import write_input_bag
 
     if args.write_bag.exists():
-        print(f"terrain_soil_demo_vehicle: error: {args.write_bag} exists; choose a new folder",
-              file=sys.stderr)
+        print(
+            f'terrain_soil_demo_vehicle: error: {args.write_bag} exists; choose a new folder',
+            file=sys.stderr,
+        )
         return 2
     try:
-        write_input_bag(args.write_bag, run_scenario(scenario, params, rate_hz=args.rate_hz,
-                                                     duration_s=args.duration_s),
-                        params, storage=args.storage)
+        write_input_bag(
+            args.write_bag,
+            run_scenario(scenario, params, rate_hz=args.rate_hz, duration_s=args.duration_s),
+            params,
+            storage=args.storage,
+        )
     except BagEvalError as err:
-        print(f"terrain_soil_demo_vehicle: error: {err}", file=sys.stderr)
+        print(f'terrain_soil_demo_vehicle: error: {err}', file=sys.stderr)
         return 2
-    print(f"wrote scenario {scenario.name} ({args.storage}) to {args.write_bag}")
+    print(f'wrote scenario {scenario.name} ({args.storage}) to {args.write_bag}')
     return 0
 
 
-def _run_live(args: argparse.Namespace, params: TerrainParams, scenario: Any,
-              ros_args: list[str]) -> int:
+def _run_live(
+    args: argparse.Namespace, params: TerrainParams, scenario: Any, ros_args: list[str]
+) -> int:
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
     missing = loopback_env_missing()
     if missing:
-        print(f"terrain_soil_demo_vehicle: warning: {missing} not set; DDS traffic may leave "
-              "this machine (see terrain_soil.ros.env)", file=sys.stderr)
-    rclpy.init(args=["terrain_soil_demo_vehicle", *ros_args])
+        print(
+            f'terrain_soil_demo_vehicle: warning: {missing} not set; DDS traffic may leave '
+            'this machine (see terrain_soil.ros.env)',
+            file=sys.stderr,
+        )
+    rclpy.init(args=['terrain_soil_demo_vehicle', *ros_args])
     node = None
     try:
         node = _DemoVehicle(params, scenario, args)
@@ -158,7 +209,6 @@ def _make_node_class() -> type:
     from rclpy.node import Node
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import JointState
-
     from terrain_soil.ros.message_types import MESSAGE_TYPES
     from terrain_soil.ros.qos import qos_profile
 
@@ -178,28 +228,38 @@ def _make_node_class() -> type:
             self._closed_loop = not args.open_loop
             self._duration_s = args.duration_s
             self._runner = ScenarioRunner(scenario, params)
-            self._joints = list(params["vehicle.spin_joint_names"])
+            self._joints = list(params['vehicle.spin_joint_names'])
             self._hold_ticks = int(round(0.5 * args.clock_rate_hz))
-            self._start_ticks = int(round(args.start_delay_s * args.clock_rate_hz * args.real_time_factor))
+            self._start_ticks = int(
+                round(args.start_delay_s * args.clock_rate_hz * args.real_time_factor)
+            )
             self._force_x_n = np.zeros(len(params.wheel_names))
-            self._pub_clock = self.create_publisher(Clock, "/clock", reliable)
-            self._pub_joint = self.create_publisher(JointState, topics.joint_states.topic, reliable)
+            self._pub_clock = self.create_publisher(Clock, '/clock', reliable)
+            self._pub_joint = self.create_publisher(
+                JointState, topics.joint_states.topic, reliable
+            )
             self._pub_odom = self.create_publisher(Odometry, topics.odometry.topic, reliable)
             self._first_wrench_topic = topics.wheel_wrench.name(wheel=params.wheel_names[0])
             self._wait_ticks = int(round(30.0 * args.clock_rate_hz * args.real_time_factor))
             for k, wheel in enumerate(params.wheel_names):
-                self.create_subscription(WrenchStamped, topics.wheel_wrench.name(wheel=wheel),
-                                         lambda msg, k=k: self._on_wrench(k, msg),
-                                         qos_profile(topics.wheel_wrench.qos))
+                self.create_subscription(
+                    WrenchStamped,
+                    topics.wheel_wrench.name(wheel=wheel),
+                    lambda msg, k=k: self._on_wrench(k, msg),
+                    qos_profile(topics.wheel_wrench.qos),
+                )
             self.create_timer(self._dt_s / args.real_time_factor, self._on_tick)
             self.get_logger().info(
-                f"scenario {scenario.name}: {scenario.description} "
-                f"({'closed loop' if self._closed_loop else 'open loop'})")
+                f'scenario {scenario.name}: {scenario.description} '
+                f'({"closed loop" if self._closed_loop else "open loop"})'
+            )
 
         def _node_seen(self) -> bool:
             """The terrain node publishes wrenches and subscribes to the joint states."""
-            return (self.count_publishers(self._first_wrench_topic) > 0
-                    and self._pub_joint.get_subscription_count() > 0)
+            return (
+                self.count_publishers(self._first_wrench_topic) > 0
+                and self._pub_joint.get_subscription_count() > 0
+            )
 
         def _on_wrench(self, index: int, msg: Any) -> None:
             self._force_x_n[index] = msg.wrench.force.x
@@ -207,8 +267,9 @@ def _make_node_class() -> type:
         def _publish(self, sample: Any) -> None:
             self._tick += 1
             if self._tick % self._publish_every == 0:
-                joints, odom = sample_input_msgs(self._types, sample, self._joints,
-                                                 world_frame=self._topics.world_frame)
+                joints, odom = sample_input_msgs(
+                    self._types, sample, self._joints, world_frame=self._topics.world_frame
+                )
                 self._pub_joint.publish(joints)
                 self._pub_odom.publish(odom)
             # Inputs go out before the clock, so the node's tick at this time already has them.
@@ -230,7 +291,9 @@ def _make_node_class() -> type:
             if runner.finished:
                 self._hold_ticks -= 1
             elapsed = runner.sample().time_s - runner.start_time_s
-            if self._hold_ticks < 0 or (self._duration_s is not None and elapsed >= self._duration_s):
+            if self._hold_ticks < 0 or (
+                self._duration_s is not None and elapsed >= self._duration_s
+            ):
                 self.done = True
                 return
             force = float(self._force_x_n.sum()) if self._closed_loop else None
@@ -244,5 +307,5 @@ def _DemoVehicle(params: TerrainParams, scenario: Any, args: argparse.Namespace)
     return _make_node_class()(params, scenario, args)
 
 
-if __name__ == "__main__":
+if __name__ == '__main__':
     sys.exit(main())

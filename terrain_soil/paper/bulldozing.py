@@ -12,26 +12,26 @@ References
 ----------
 .. [1] The source paper: "A physics-based, deformable soil model for estimating a
    military vehicle's power/energy requirements", Sections 4.2-4.3.
+
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+import math
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-
 from terrain_soil import physics
 from terrain_soil.core.params import TerrainParams
 
 __all__ = [
-    "LateralSweep",
-    "contact_length_m",
-    "lateral_sinkage_sweep",
-    "lateral_sweep",
-    "longitudinal_bulldozing_power_w",
-    "longitudinal_onset_m",
+    'LateralSweep',
+    'contact_length_m',
+    'lateral_sinkage_sweep',
+    'lateral_sweep',
+    'longitudinal_bulldozing_power_w',
+    'longitudinal_onset_m',
 ]
 
 
@@ -51,10 +51,11 @@ def contact_length_m(params: TerrainParams, sinkage_m: ArrayLike) -> NDArray[np.
     -------
     numpy.ndarray
         Deflected chord ``2 sqrt(delta (2R - delta))`` plus the front arc in the rut [m].
+
     """
     z = np.asarray(sinkage_m, dtype=float)
     length, _ = physics.contact_patch(
-        np.atleast_1d(z), params.tire_radius_m, params["vehicle.tire_deflection_m"]
+        np.atleast_1d(z), params.tire_radius_m, params['vehicle.tire_deflection_m']
     )
     return length.reshape(z.shape)
 
@@ -81,6 +82,7 @@ class LateralSweep:
         Lateral power, ``inf`` past slide-out, shape (s, r) [W].
     max_speed_m_s : numpy.ndarray
         Slide-out speed at each radius, shape (r,) [m/s].
+
     """
 
     speed_m_s: NDArray
@@ -116,21 +118,22 @@ def lateral_sweep(
     Returns
     -------
     LateralSweep
+
     """
     v = np.atleast_1d(np.asarray(speeds_m_s, dtype=float))
     radius = np.atleast_1d(np.asarray(turn_radii_m, dtype=float))
     z = np.asarray(sinkage_m, dtype=float)
     load = params.wheel_load_n
     length = contact_length_m(params, z)
-    area = length * params["vehicle.tire_width_m"]
+    area = length * params['vehicle.tire_width_m']
     c, phi, gamma = params.cohesion_pa, params.friction_angle_rad, params.unit_weight_n_per_m3
     capacity = physics.lateral_shear_capacity_n(load, area, c, phi) + (
         physics.lateral_bulldozing_capacity_n(length, z, gamma, c, phi)
     )
     capacity = np.broadcast_to(capacity, radius.shape)
     demand = physics.lateral_force_demand_n(load, v[:, None], radius[None, :])
-    displacement = physics.lateral_displacement_m(demand, capacity, params["soil.shear_modulus_m"])
-    with np.errstate(invalid="ignore"):
+    displacement = physics.lateral_displacement_m(demand, capacity, params['soil.shear_modulus_m'])
+    with np.errstate(invalid='ignore'):
         power = physics.lateral_power_w(demand, displacement, v[:, None], length)
     return LateralSweep(
         speed_m_s=v,
@@ -168,6 +171,7 @@ def lateral_sinkage_sweep(
     -------
     LateralSweep
         With one speed and one "radius" entry per sinkage.
+
     """
     z = np.asarray(sinkages_m, dtype=float)
     return lateral_sweep(params, [speed_m_s], np.full(z.shape, float(turn_radius_m)), z)
@@ -199,13 +203,19 @@ def longitudinal_bulldozing_power_w(
     -------
     numpy.ndarray
         Power [W].
+
     """
-    phi = params.friction_angle_rad if friction_angle_deg is None else math.radians(
-        friction_angle_deg
+    phi = (
+        params.friction_angle_rad
+        if friction_angle_deg is None
+        else math.radians(friction_angle_deg)
     )
     wedge = physics.longitudinal_wedge_height(rut_depths_m, params.tire_radius_m, phi)
     force = physics.passive_bulldozing_force(
-        params["vehicle.tire_width_m"], wedge, params.unit_weight_n_per_m3, params.cohesion_pa,
+        params['vehicle.tire_width_m'],
+        wedge,
+        params.unit_weight_n_per_m3,
+        params.cohesion_pa,
         phi,
     )
     return force * np.asarray(speed_m_s, dtype=float)
@@ -228,9 +238,12 @@ def longitudinal_onset_m(
     -------
     float
         Onset depth [m].
+
     """
-    phi = params.friction_angle_rad if friction_angle_deg is None else math.radians(
-        friction_angle_deg
+    phi = (
+        params.friction_angle_rad
+        if friction_angle_deg is None
+        else math.radians(friction_angle_deg)
     )
     probe = params.tire_radius_m
     # Past the onset the wedge grows one-for-one with the rut depth.

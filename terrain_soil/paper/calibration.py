@@ -10,55 +10,54 @@ The box and the result are documented in ``docs/paper_reproduction.md``.
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 import csv
 import dataclasses
-from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-
 from terrain_soil.core.model import compaction_law
 from terrain_soil.core.params import TerrainParams
 from terrain_soil.paper.element import (
-    ElementPasses,
     element_passes,
+    ElementPasses,
     pass_statistics,
     relative_change_pct,
 )
 from terrain_soil.paper.settings import (
     ELEMENT_SPEED_M_S,
     PLAUSIBLE_DENSITY_G_CM3,
-    SATURATIONS_PCT,
     SATURATION_SPEED_M_S,
+    SATURATIONS_PCT,
     SPEEDS_M_S,
 )
 
 __all__ = [
-    "CALIBRATION_FILE",
-    "CALIBRATION_TARGETS_PCT",
-    "CalibrationCandidate",
-    "RISE_RATIO_LIMIT",
-    "calibrate",
-    "describe_candidate",
-    "write_calibration",
+    'CALIBRATION_FILE',
+    'CALIBRATION_TARGETS_PCT',
+    'CalibrationCandidate',
+    'RISE_RATIO_LIMIT',
+    'calibrate',
+    'describe_candidate',
+    'write_calibration',
 ]
 
 #: The calibration keeps only parameter sets whose density rise per pass shrinks by at
 #: least 5 % from pass to pass at every speed: the paper's trend, with a visible margin [-].
 RISE_RATIO_LIMIT = 0.95
 #: CSV of every candidate, written by ``terrain-soil-paper OUT --calibrate``.
-CALIBRATION_FILE = "calibration.csv"
+CALIBRATION_FILE = 'calibration.csv'
 
 #: Single-element results of the paper (Section 4.1) the calibration aims at, in the
 #: readings of docs/paper_reproduction.md [%].
 CALIBRATION_TARGETS_PCT = {
-    "density_change_growth_pct": 14.0,
-    "peak_power_drop_pct": -27.0,
-    "final_density_change_3_pct": -2.9,
-    "final_density_change_6_pct": -4.8,
-    "final_density_change_s50_pct": 3.6,
-    "final_density_change_s70_pct": 7.4,
+    'density_change_growth_pct': 14.0,
+    'peak_power_drop_pct': -27.0,
+    'final_density_change_3_pct': -2.9,
+    'final_density_change_6_pct': -4.8,
+    'final_density_change_s50_pct': 3.6,
+    'final_density_change_s70_pct': 7.4,
 }
 
 
@@ -87,6 +86,7 @@ class CalibrationCandidate:
     largest_rise_ratio : float
         Largest ratio of a pass's density rise to the previous one's, over the
         three speeds [-].
+
     """
 
     tire_deflection_m: float
@@ -101,10 +101,10 @@ class CalibrationCandidate:
     def as_params(self) -> dict[str, float]:
         """The candidate as schema parameter values."""
         return {
-            "vehicle.tire_deflection_m": self.tire_deflection_m,
-            "soil.compression_index_g_cm3": self.compression_index_g_cm3,
-            "soil.preconsolidation_stress_kpa": self.preconsolidation_stress_kpa,
-            "soil.saturation_slope_g_cm3": self.saturation_slope_g_cm3,
+            'vehicle.tire_deflection_m': self.tire_deflection_m,
+            'soil.compression_index_g_cm3': self.compression_index_g_cm3,
+            'soil.preconsolidation_stress_kpa': self.preconsolidation_stress_kpa,
+            'soil.saturation_slope_g_cm3': self.saturation_slope_g_cm3,
         }
 
 
@@ -112,10 +112,18 @@ def calibrate(
     params: TerrainParams | None = None,
     *,
     deflections_m: Sequence[float] = (0.03, 0.04, 0.05, 0.06, 0.07, 0.08, 0.10, 0.12),
-    compression_indices_g_cm3: Sequence[float] = (0.10, 0.125, 0.15, 0.20, 0.25, 0.30, 0.35,
-                                                  0.40),
-    preconsolidation_stresses_kpa: Sequence[float] = (5.0, 10.0, 15.0, 20.0, 25.0, 35.0, 50.0,
-                                                      75.0, 100.0),
+    compression_indices_g_cm3: Sequence[float] = (0.10, 0.125, 0.15, 0.20, 0.25, 0.30, 0.35, 0.40),
+    preconsolidation_stresses_kpa: Sequence[float] = (
+        5.0,
+        10.0,
+        15.0,
+        20.0,
+        25.0,
+        35.0,
+        50.0,
+        75.0,
+        100.0,
+    ),
     saturation_slopes_g_cm3: Sequence[float] = tuple(np.round(np.arange(0.05, 0.505, 0.01), 2)),
     targets_pct: Mapping[str, float] = CALIBRATION_TARGETS_PCT,
     max_density_g_cm3: float = PLAUSIBLE_DENSITY_G_CM3,
@@ -152,6 +160,7 @@ def calibrate(
     -------
     list of CalibrationCandidate
         Every grid point, best (lowest score) first.
+
     """
     params = TerrainParams.from_mapping() if params is None else params
     c_grid = np.asarray(compression_indices_g_cm3, dtype=float)[:, None, None]
@@ -172,46 +181,57 @@ def calibrate(
         return element_passes(p, speed, law=law)
 
     for deflection in deflections_m:
-        base = params.replace({"vehicle.tire_deflection_m": float(deflection)})
+        base = params.replace({'vehicle.tire_deflection_m': float(deflection)})
         by_speed = {v: run(base, v) for v in SPEEDS_M_S}
-        by_saturation = {s: run(base.replace({"soil.saturation_pct": s}), SATURATION_SPEED_M_S)
-                         for s in (s0, s2)}
-        if SATURATION_SPEED_M_S in by_speed and base["soil.saturation_pct"] == s1:
+        by_saturation = {
+            s: run(base.replace({'soil.saturation_pct': s}), SATURATION_SPEED_M_S)
+            for s in (s0, s2)
+        }
+        if SATURATION_SPEED_M_S in by_speed and base['soil.saturation_pct'] == s1:
             by_saturation[s1] = by_speed[SATURATION_SPEED_M_S]
         else:
-            by_saturation[s1] = run(base.replace({"soil.saturation_pct": s1}),
-                                    SATURATION_SPEED_M_S)
+            by_saturation[s1] = run(
+                base.replace({'soil.saturation_pct': s1}), SATURATION_SPEED_M_S
+            )
         stats = pass_statistics(by_speed[ELEMENT_SPEED_M_S])
         final = {v: h.final_density_kg_m3 for v, h in by_speed.items()}
         final_sat = {s: h.final_density_kg_m3 for s, h in by_saturation.items()}
         metrics = {
-            "density_change_growth_pct": stats.density_change_growth_pct,
-            "peak_power_drop_pct": stats.peak_power_drop_pct,
-            "final_density_change_3_pct": relative_change_pct(final[v1], final[v0]),
-            "final_density_change_6_pct": relative_change_pct(final[v2], final[v0]),
-            "final_density_change_s50_pct": relative_change_pct(final_sat[s1], final_sat[s0]),
-            "final_density_change_s70_pct": relative_change_pct(final_sat[s2], final_sat[s0]),
-            "density_rise_relative_pct": stats.density_rise_relative_pct,
+            'density_change_growth_pct': stats.density_change_growth_pct,
+            'peak_power_drop_pct': stats.peak_power_drop_pct,
+            'final_density_change_3_pct': relative_change_pct(final[v1], final[v0]),
+            'final_density_change_6_pct': relative_change_pct(final[v2], final[v0]),
+            'final_density_change_s50_pct': relative_change_pct(final_sat[s1], final_sat[s0]),
+            'final_density_change_s70_pct': relative_change_pct(final_sat[s2], final_sat[s0]),
+            'density_rise_relative_pct': stats.density_rise_relative_pct,
         }
         metrics = {k: np.broadcast_to(m, shape) for k, m in metrics.items()}
         score = sum((metrics[k] / target - 1.0) ** 2 for k, target in targets_pct.items())
-        max_final = np.max([np.broadcast_to(f, shape) for f in (*final.values(),
-                                                                 *final_sat.values())], axis=0)
-        rise_ratio = np.max([np.broadcast_to(pass_statistics(h).largest_rise_ratio, shape)
-                             for h in by_speed.values()], axis=0)
+        max_final = np.max(
+            [np.broadcast_to(f, shape) for f in (*final.values(), *final_sat.values())], axis=0
+        )
+        rise_ratio = np.max(
+            [
+                np.broadcast_to(pass_statistics(h).largest_rise_ratio, shape)
+                for h in by_speed.values()
+            ],
+            axis=0,
+        )
         feasible = (max_final / 1e3 <= max_density_g_cm3) & (rise_ratio <= rise_ratio_limit)
         score = np.where(feasible, score, np.inf)
         for idx in np.ndindex(shape):
-            candidates.append(CalibrationCandidate(
-                tire_deflection_m=float(deflection),
-                compression_index_g_cm3=float(c_grid[idx[0], 0, 0]),
-                preconsolidation_stress_kpa=float(sk_grid[0, idx[1], 0]),
-                saturation_slope_g_cm3=float(st_grid[0, 0, idx[2]]),
-                score=float(score[idx]),
-                metrics_pct={k: float(m[idx]) for k, m in metrics.items()},
-                max_final_density_g_cm3=float(max_final[idx]) / 1e3,
-                largest_rise_ratio=float(rise_ratio[idx]),
-            ))
+            candidates.append(
+                CalibrationCandidate(
+                    tire_deflection_m=float(deflection),
+                    compression_index_g_cm3=float(c_grid[idx[0], 0, 0]),
+                    preconsolidation_stress_kpa=float(sk_grid[0, idx[1], 0]),
+                    saturation_slope_g_cm3=float(st_grid[0, 0, idx[2]]),
+                    score=float(score[idx]),
+                    metrics_pct={k: float(m[idx]) for k, m in metrics.items()},
+                    max_final_density_g_cm3=float(max_final[idx]) / 1e3,
+                    largest_rise_ratio=float(rise_ratio[idx]),
+                )
+            )
     candidates.sort(key=lambda cand: cand.score)
     return candidates
 
@@ -231,19 +251,36 @@ def write_calibration(path: str | Path, candidates: Sequence[CalibrationCandidat
     ------
     OSError
         When the file cannot be written.
+
     """
     keys = list(candidates[0].metrics_pct) if candidates else []
-    with Path(path).open("w", newline="") as stream:
+    with Path(path).open('w', newline='') as stream:
         writer = csv.writer(stream)
-        writer.writerow(["vehicle.tire_deflection_m", "soil.compression_index_g_cm3",
-                         "soil.preconsolidation_stress_kpa", "soil.saturation_slope_g_cm3",
-                         "score", "max_final_density_g_cm3", "largest_rise_ratio", *keys])
+        writer.writerow(
+            [
+                'vehicle.tire_deflection_m',
+                'soil.compression_index_g_cm3',
+                'soil.preconsolidation_stress_kpa',
+                'soil.saturation_slope_g_cm3',
+                'score',
+                'max_final_density_g_cm3',
+                'largest_rise_ratio',
+                *keys,
+            ]
+        )
         for cand in candidates:
-            writer.writerow([cand.tire_deflection_m, cand.compression_index_g_cm3,
-                             cand.preconsolidation_stress_kpa, cand.saturation_slope_g_cm3,
-                             f"{cand.score:.6g}", f"{cand.max_final_density_g_cm3:.4f}",
-                             f"{cand.largest_rise_ratio:.4f}",
-                             *(f"{cand.metrics_pct[k]:.4g}" for k in keys)])
+            writer.writerow(
+                [
+                    cand.tire_deflection_m,
+                    cand.compression_index_g_cm3,
+                    cand.preconsolidation_stress_kpa,
+                    cand.saturation_slope_g_cm3,
+                    f'{cand.score:.6g}',
+                    f'{cand.max_final_density_g_cm3:.4f}',
+                    f'{cand.largest_rise_ratio:.4f}',
+                    *(f'{cand.metrics_pct[k]:.4g}' for k in keys),
+                ]
+            )
 
 
 def describe_candidate(cand: CalibrationCandidate) -> str:
@@ -257,16 +294,19 @@ def describe_candidate(cand: CalibrationCandidate) -> str:
     Returns
     -------
     str
+
     """
     m = cand.metrics_pct
-    return (f"deflection {cand.tire_deflection_m:.3f} m, C {cand.compression_index_g_cm3:.2f}, "
-            f"sigma_k {cand.preconsolidation_stress_kpa:g} kPa, "
-            f"S_T {cand.saturation_slope_g_cm3:.2f} | score {cand.score:.3f} | "
-            f"growth {m['density_change_growth_pct']:.1f} %, "
-            f"power {m['peak_power_drop_pct']:.1f} %, "
-            f"speed {m['final_density_change_3_pct']:.2f} / "
-            f"{m['final_density_change_6_pct']:.2f} %, "
-            f"S {m['final_density_change_s50_pct']:.2f} / "
-            f"{m['final_density_change_s70_pct']:.2f} %, "
-            f"max density {cand.max_final_density_g_cm3:.3f} g/cm^3, "
-            f"rise ratio {cand.largest_rise_ratio:.2f}")
+    return (
+        f'deflection {cand.tire_deflection_m:.3f} m, C {cand.compression_index_g_cm3:.2f}, '
+        f'sigma_k {cand.preconsolidation_stress_kpa:g} kPa, '
+        f'S_T {cand.saturation_slope_g_cm3:.2f} | score {cand.score:.3f} | '
+        f'growth {m["density_change_growth_pct"]:.1f} %, '
+        f'power {m["peak_power_drop_pct"]:.1f} %, '
+        f'speed {m["final_density_change_3_pct"]:.2f} / '
+        f'{m["final_density_change_6_pct"]:.2f} %, '
+        f'S {m["final_density_change_s50_pct"]:.2f} / '
+        f'{m["final_density_change_s70_pct"]:.2f} %, '
+        f'max density {cand.max_final_density_g_cm3:.3f} g/cm^3, '
+        f'rise ratio {cand.largest_rise_ratio:.2f}'
+    )

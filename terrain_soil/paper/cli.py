@@ -10,22 +10,22 @@ instead and writes ``calibration.csv``.
 from __future__ import annotations
 
 import argparse
-import sys
-import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
+import sys
+import time
 
 from terrain_soil.core.params import ParamError, TerrainParams
 from terrain_soil.paper.calibration import (
-    CALIBRATION_FILE,
     calibrate,
+    CALIBRATION_FILE,
     describe_candidate,
     write_calibration,
 )
 from terrain_soil.paper.figures import write_figures
-from terrain_soil.paper.table import RESULTS_FILE, TABLE_FILE, PaperResults, run_paper, write_table
+from terrain_soil.paper.table import PaperResults, RESULTS_FILE, run_paper, TABLE_FILE, write_table
 
-__all__ = ["build_parser", "main", "write_outputs"]
+__all__ = ['build_parser', 'main', 'write_outputs']
 
 
 def write_outputs(
@@ -55,11 +55,12 @@ def write_outputs(
     ------
     OSError
         When the directory or a file cannot be written.
+
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     written = write_table(results.rows, out)
-    progress(f"wrote {TABLE_FILE} and {RESULTS_FILE}")
+    progress(f'wrote {TABLE_FILE} and {RESULTS_FILE}')
     written += write_figures(results, out, progress=progress)
     return written
 
@@ -67,15 +68,22 @@ def write_outputs(
 def build_parser() -> argparse.ArgumentParser:
     """The command's argument parser."""
     parser = argparse.ArgumentParser(
-        prog="terrain-soil-paper",
+        prog='terrain-soil-paper',
         description="Reproduce the paper's Section 4 results: table, CSV and figures.",
     )
-    parser.add_argument("out_dir", type=Path, help="directory for the table, CSV and PNGs")
-    parser.add_argument("--params", type=Path, metavar="YAML",
-                        help="ROS parameters file (default: the schema defaults)")
-    parser.add_argument("--calibrate", action="store_true",
-                        help="search the free parameters against the paper's Fig. 5-8 numbers, "
-                             "print the best and write calibration.csv, instead of the figures")
+    parser.add_argument('out_dir', type=Path, help='directory for the table, CSV and PNGs')
+    parser.add_argument(
+        '--params',
+        type=Path,
+        metavar='YAML',
+        help='ROS parameters file (default: the schema defaults)',
+    )
+    parser.add_argument(
+        '--calibrate',
+        action='store_true',
+        help="search the free parameters against the paper's Fig. 5-8 numbers, "
+        'print the best and write calibration.csv, instead of the figures',
+    )
     return parser
 
 
@@ -92,25 +100,27 @@ def main(argv: Sequence[str] | None = None) -> int:
     -------
     int
         0 on success, 2 on an unusable parameter file or output directory.
+
     """
     args = build_parser().parse_args([str(a) for a in (sys.argv[1:] if argv is None else argv)])
     start = time.perf_counter()
 
     def progress(message: str) -> None:
-        print(f"[{time.perf_counter() - start:5.1f} s] {message}", flush=True)
+        print(f'[{time.perf_counter() - start:5.1f} s] {message}', flush=True)
 
     try:
-        params = (TerrainParams.from_yaml(args.params) if args.params
-                  else TerrainParams.from_mapping())
+        params = (
+            TerrainParams.from_yaml(args.params) if args.params else TerrainParams.from_mapping()
+        )
         args.out_dir.mkdir(parents=True, exist_ok=True)
         if args.calibrate:
             candidates = calibrate(params)
             write_calibration(args.out_dir / CALIBRATION_FILE, candidates)
             for rank, cand in enumerate(candidates[:10], start=1):
-                print(f"{rank:2d}. {describe_candidate(cand)}")
+                print(f'{rank:2d}. {describe_candidate(cand)}')
             best = candidates[0].as_params()
-            print("best: " + ", ".join(f"{k} = {v:g}" for k, v in best.items()))
-            progress(f"wrote {CALIBRATION_FILE}")
+            print('best: ' + ', '.join(f'{k} = {v:g}' for k, v in best.items()))
+            progress(f'wrote {CALIBRATION_FILE}')
             return 0
         results = run_paper(params, progress=progress)
         write_outputs(results, args.out_dir, progress=progress)
@@ -118,15 +128,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         _fail(str(err))
         return 2
     except OSError as err:
-        _fail(f"cannot write to {args.out_dir}: {err}")
+        _fail(f'cannot write to {args.out_dir}: {err}')
         return 2
     return 0
 
 
 def _fail(message: str) -> None:
     # One line on stderr: YAML parser messages span several.
-    print("terrain-soil-paper: " + " ".join(message.split()), file=sys.stderr)
+    print('terrain-soil-paper: ' + ' '.join(message.split()), file=sys.stderr)
 
 
-if __name__ == "__main__":
+if __name__ == '__main__':
     sys.exit(main())

@@ -11,38 +11,38 @@ References
 ----------
 .. [1] The source paper: "A physics-based, deformable soil model for estimating a
    military vehicle's power/energy requirements", Section 4.1.
+
 """
 
 from __future__ import annotations
 
-import dataclasses
-import math
 from collections.abc import Iterator
+import dataclasses
 from dataclasses import dataclass
+import math
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-
 from terrain_soil import physics
 from terrain_soil.core.model import compaction_law
 from terrain_soil.core.params import TerrainParams
 
 __all__ = [
-    "ELEMENT_APPROACH_M",
-    "ELEMENT_DEPTH_M",
-    "ELEMENT_SETTLE_S",
-    "ELEMENT_STEP_M",
-    "ELEMENT_VOLUME_M3",
-    "ElementHistory",
-    "ElementLoading",
-    "ElementPasses",
-    "PassStatistics",
-    "element_history",
-    "element_loading",
-    "element_passes",
-    "integrate_element",
-    "pass_statistics",
-    "relative_change_pct",
+    'ELEMENT_APPROACH_M',
+    'ELEMENT_DEPTH_M',
+    'ELEMENT_SETTLE_S',
+    'ELEMENT_STEP_M',
+    'ELEMENT_VOLUME_M3',
+    'ElementHistory',
+    'ElementLoading',
+    'ElementPasses',
+    'PassStatistics',
+    'element_history',
+    'element_loading',
+    'element_passes',
+    'integrate_element',
+    'pass_statistics',
+    'relative_change_pct',
 ]
 
 #: Depth of the soil element below the undisturbed surface (paper 4.1) [m].
@@ -82,6 +82,7 @@ class ElementLoading:
         Patch length [m].
     pressure_pa : float
         Uniform contact pressure of each tire [Pa].
+
     """
 
     time_s: NDArray
@@ -124,14 +125,18 @@ def element_loading(
     Returns
     -------
     ElementLoading
+
     """
     dt_s = ELEMENT_STEP_M / speed_m_s if dt_s is None else dt_s
-    length, offset = (float(a) for a in physics.contact_patch(
-        0.0, params.tire_radius_m, params["vehicle.tire_deflection_m"]
-    ))
-    width = params["vehicle.tire_width_m"]
+    length, offset = (
+        float(a)
+        for a in physics.contact_patch(
+            0.0, params.tire_radius_m, params['vehicle.tire_deflection_m']
+        )
+    )
+    width = params['vehicle.tire_width_m']
     pressure = params.wheel_load_n / (length * width)
-    stations = np.unique(np.asarray(params["vehicle.wheel_x_m"], dtype=float))[::-1]
+    stations = np.unique(np.asarray(params['vehicle.wheel_x_m'], dtype=float))[::-1]
     behind_front_m = stations[0] - stations
     duration = (2.0 * ELEMENT_APPROACH_M + behind_front_m[-1]) / speed_m_s + ELEMENT_SETTLE_S
     time_s = np.arange(int(math.ceil(duration / dt_s)) + 1) * dt_s
@@ -154,9 +159,7 @@ def _element_samples(
     volume_m3: float,
 ) -> Iterator[tuple[NDArray, NDArray]]:
     """Density after, and compaction power during, each sample of a stress history."""
-    shape = np.broadcast_shapes(
-        *(np.shape(getattr(law, f.name)) for f in dataclasses.fields(law))
-    )
+    shape = np.broadcast_shapes(*(np.shape(getattr(law, f.name)) for f in dataclasses.fields(law)))
     density = np.full(shape, float(initial_density_kg_m3))
     plastic = density.copy()
     # Undisturbed soil has carried the reference stress, as the soil grid starts.
@@ -202,6 +205,7 @@ def integrate_element(
     tuple of numpy.ndarray
         (density after each sample [kg/m^3], power during each sample [W]),
         each of shape (n, *law shape).
+
     """
     samples = list(_element_samples(stress_pa, dt_s, law, initial_density_kg_m3, volume_m3))
     return np.array([d for d, _ in samples]), np.array([p for _, p in samples])
@@ -226,6 +230,7 @@ class ElementPasses:
         (*law shape) [kg/m^3].
     initial_density_kg_m3 : float
         Undisturbed density [kg/m^3].
+
     """
 
     density_kg_m3: NDArray
@@ -256,6 +261,7 @@ class ElementHistory:
         Compaction power during each sample, same shape [W].
     initial_density_kg_m3 : float
         Undisturbed density [kg/m^3].
+
     """
 
     loading: ElementLoading
@@ -304,6 +310,7 @@ def element_history(
     Returns
     -------
     ElementHistory
+
     """
     loading = element_loading(params, speed_m_s, dt_s=dt_s)
     law = compaction_law(params) if law is None else law
@@ -338,6 +345,7 @@ def element_passes(
     -------
     ElementPasses
         Equal to ``element_history(...).passes``.
+
     """
     loading = element_loading(params, speed_m_s, dt_s=dt_s)
     law = compaction_law(params) if law is None else law
@@ -382,6 +390,7 @@ class PassStatistics:
     Notes
     -----
     ``rho_n`` is the density reached under tire n (:attr:`ElementPasses.density_kg_m3`).
+
     """
 
     density_rise_relative_pct: NDArray
@@ -404,6 +413,7 @@ def pass_statistics(passes: ElementPasses) -> PassStatistics:
     -------
     PassStatistics
         Arrays of the law shape (0-d for a single parameter set).
+
     """
     rho = passes.density_kg_m3
     rho0 = passes.initial_density_kg_m3
@@ -433,5 +443,6 @@ def relative_change_pct(value: ArrayLike, base: ArrayLike) -> NDArray:
     -------
     numpy.ndarray
         Relative change [%].
+
     """
     return 100.0 * (np.asarray(value) / np.asarray(base) - 1.0)

@@ -10,18 +10,17 @@ vehicle straight on fresh soil.
 from __future__ import annotations
 
 import numpy as np
-
 from terrain_soil.core.model import TerrainModel
-from terrain_soil.core.vehicle import wheel_states_from_vehicle
 from terrain_soil.core.params import TerrainParams
+from terrain_soil.core.vehicle import wheel_states_from_vehicle
 from terrain_soil.physics import semi_empirical
 
 __all__ = [
-    "RESISTANCE_AVERAGE_S",
-    "RESISTANCE_DT_S",
-    "RESISTANCE_DURATION_S",
-    "RESISTANCE_SPEED_M_S",
-    "motion_resistance_comparison",
+    'RESISTANCE_AVERAGE_S',
+    'RESISTANCE_DT_S',
+    'RESISTANCE_DURATION_S',
+    'RESISTANCE_SPEED_M_S',
+    'motion_resistance_comparison',
 ]
 
 #: Straight run of the grid model for its motion resistance: speed [m/s], length [s],
@@ -53,11 +52,15 @@ def motion_resistance_comparison(params: TerrainParams) -> dict[str, float]:
         ``wismer_luth_resistance_ratio``, ``brixius_mobility_number``,
         ``brixius_resistance_ratio``, ``model_front_resistance_ratio`` (first axle,
         fresh soil), ``model_mean_resistance_ratio`` (all wheels), all [-].
+
     """
     cone_index_pa = params.rating_cone_index_pa
     tire = (
-        params["vehicle.tire_width_m"], params["vehicle.tire_diameter_m"], params.wheel_load_n,
-        params["vehicle.tire_deflection_m"], params["vehicle.tire_section_height_m"],
+        params['vehicle.tire_width_m'],
+        params['vehicle.tire_diameter_m'],
+        params.wheel_load_n,
+        params['vehicle.tire_deflection_m'],
+        params['vehicle.tire_section_height_m'],
     )
     wes = float(semi_empirical.wes_clay_mobility_number(cone_index_pa, *tire))
     wheel_numeric = float(semi_empirical.wismer_luth_wheel_numeric(cone_index_pa, *tire[:3]))
@@ -73,20 +76,28 @@ def motion_resistance_comparison(params: TerrainParams) -> dict[str, float]:
     resisted_power = np.zeros(len(params.wheel_names))
     for k in range(n_steps):
         wheels = wheel_states_from_vehicle(
-            params, x_m=v * k * dt, y_m=0.0, yaw_rad=0.0, vx_m_s=v, vy_m_s=0.0,
-            yaw_rate_rad_s=0.0, spin_rad_s=spin,
+            params,
+            x_m=v * k * dt,
+            y_m=0.0,
+            yaw_rad=0.0,
+            vx_m_s=v,
+            vy_m_s=0.0,
+            yaw_rate_rad_s=0.0,
+            spin_rad_s=spin,
         )
         result = model.step(dt, wheels)
         if k >= n_steps - n_average:
             resisted_power += result.power_compaction_w + result.power_longitudinal_bulldozing_w
     ratio = resisted_power / n_average / v / params.wheel_load_n
-    x = np.asarray(params["vehicle.wheel_x_m"], dtype=float)
+    x = np.asarray(params['vehicle.wheel_x_m'], dtype=float)
     return {
-        "wes_mobility_number": wes,
-        "wismer_luth_wheel_numeric": wheel_numeric,
-        "wismer_luth_resistance_ratio": float(semi_empirical.wismer_luth_motion_resistance_ratio(wheel_numeric)),
-        "brixius_mobility_number": brixius,
-        "brixius_resistance_ratio": float(semi_empirical.brixius_motion_resistance_ratio(brixius)),
-        "model_front_resistance_ratio": float(np.mean(ratio[x == x.max()])),
-        "model_mean_resistance_ratio": float(np.mean(ratio)),
+        'wes_mobility_number': wes,
+        'wismer_luth_wheel_numeric': wheel_numeric,
+        'wismer_luth_resistance_ratio': float(
+            semi_empirical.wismer_luth_motion_resistance_ratio(wheel_numeric)
+        ),
+        'brixius_mobility_number': brixius,
+        'brixius_resistance_ratio': float(semi_empirical.brixius_motion_resistance_ratio(brixius)),
+        'model_front_resistance_ratio': float(np.mean(ratio[x == x.max()])),
+        'model_mean_resistance_ratio': float(np.mean(ratio)),
     }

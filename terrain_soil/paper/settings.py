@@ -13,19 +13,19 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = [
-    "ELEMENT_SPEED_M_S",
-    "FRICTION_ANGLES_DEG",
-    "LATERAL_SINKAGE_M",
-    "PLAUSIBLE_DENSITY_G_CM3",
-    "READ_DEPTH_M",
-    "RUT_DEPTHS_M",
-    "SATURATIONS_PCT",
-    "SATURATION_SPEED_M_S",
-    "SENSITIVITY_SPEED_M_S",
-    "SINKAGE_SWEEP_RADIUS_M",
-    "SINKAGE_SWEEP_SPEED_M_S",
-    "SPEEDS_M_S",
-    "TURN_RADII_M",
+    'ELEMENT_SPEED_M_S',
+    'FRICTION_ANGLES_DEG',
+    'LATERAL_SINKAGE_M',
+    'PLAUSIBLE_DENSITY_G_CM3',
+    'READ_DEPTH_M',
+    'RUT_DEPTHS_M',
+    'SATURATIONS_PCT',
+    'SATURATION_SPEED_M_S',
+    'SENSITIVITY_SPEED_M_S',
+    'SINKAGE_SWEEP_RADIUS_M',
+    'SINKAGE_SWEEP_SPEED_M_S',
+    'SPEEDS_M_S',
+    'TURN_RADII_M',
 ]
 
 #: Speed of Figs. 5-6 [m/s].

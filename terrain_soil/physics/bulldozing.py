@@ -7,6 +7,7 @@ References
    pressure, Rankine).
 .. [2] Bekker, M. G. (1969). Introduction to Terrain-Vehicle Systems. Univ. Michigan
    Press (bulldozing resistance of wheels).
+
 """
 
 from __future__ import annotations
@@ -15,10 +16,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
-    "flow_value",
-    "failure_plane_angle_rad",
-    "passive_bulldozing_force",
-    "longitudinal_wedge_height",
+    'flow_value',
+    'failure_plane_angle_rad',
+    'passive_bulldozing_force',
+    'longitudinal_wedge_height',
 ]
 
 
@@ -41,6 +42,7 @@ def flow_value(friction_angle_rad: ArrayLike) -> NDArray[np.float64]:
     References
     ----------
     Paper Eq. (6); [1].
+
     """
     return np.tan(np.pi / 4.0 + np.asarray(friction_angle_rad, dtype=float) / 2.0) ** 2
 
@@ -62,6 +64,7 @@ def failure_plane_angle_rad(friction_angle_rad: ArrayLike) -> NDArray[np.float64
     References
     ----------
     Paper Section 3.2.2; [1].
+
     """
     return np.pi / 4.0 - np.asarray(friction_angle_rad, dtype=float) / 2.0
 
@@ -107,6 +110,7 @@ def passive_bulldozing_force(
     References
     ----------
     Paper Eqs. (5)-(6); [1], [2].
+
     """
     z = np.maximum(np.asarray(wedge_height_m, dtype=float), 0.0)
     n_phi = flow_value(friction_angle_rad)
@@ -117,7 +121,7 @@ def passive_bulldozing_force(
     if shear_displacement_m is None:
         return force
     if shear_modulus_m is None:
-        raise ValueError("shear_modulus_m is needed with shear_displacement_m")
+        raise ValueError('shear_modulus_m is needed with shear_displacement_m')
     j = np.abs(np.asarray(shear_displacement_m, dtype=float))
     return force * -np.expm1(-j / np.asarray(shear_modulus_m, dtype=float))
 
@@ -154,6 +158,7 @@ def longitudinal_wedge_height(
     References
     ----------
     Paper Section 4.3 and Fig. 13 (onset near 11.5 cm for Tables 1-2).
+
     """
     alpha = failure_plane_angle_rad(friction_angle_rad)
     onset = np.asarray(tire_radius_m, dtype=float) * (1.0 - np.cos(alpha))

@@ -28,6 +28,7 @@ References
    stress states. Trans. ASAE 32(3), 822-825.
 .. [2] Larson, W. E., Gupta, S. C., Useche, R. A. (1980). Compression of
    agricultural soils from eight soil orders. Soil Sci. Soc. Am. J. 44, 450-457.
+
 """
 
 from __future__ import annotations
@@ -38,10 +39,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
-    "CompactionLaw",
-    "virgin_compression_density",
-    "compaction_step",
-    "compaction_power_w",
+    'CompactionLaw',
+    'virgin_compression_density',
+    'compaction_step',
+    'compaction_power_w',
 ]
 
 _SMALL_STRESS_PA = 1.0
@@ -89,6 +90,7 @@ def virgin_compression_density(
     References
     ----------
     Paper Eq. (3); [1], [2].
+
     """
     sigma = np.maximum(np.asarray(stress_pa, dtype=float), _SMALL_STRESS_PA)
     shift = saturation_slope_kg_m3 * (np.asarray(saturation, dtype=float) - reference_saturation)
@@ -126,6 +128,7 @@ class CompactionLaw:
         Rebound constant R_b [kg/m^3].
     time_constant_s : float
         Deformation time constant tau [s].
+
     """
 
     reference_density_kg_m3: float
@@ -184,6 +187,7 @@ def compaction_step(
     References
     ----------
     Paper Eq. (3), Sections 3.1.3-3.1.4 and 4.1 (tau = 0.2 s).
+
     """
     sigma = np.maximum(stress_pa, 0.0)
     sigma_pc = np.maximum(max_stress_pa, sigma)
@@ -231,6 +235,7 @@ def compaction_power_w(
     -------
     numpy.ndarray
         Power per element, >= 0 [W].
+
     """
     strain = np.log(np.asarray(new_density_kg_m3) / np.asarray(old_density_kg_m3))
     return np.maximum(np.asarray(stress_pa), 0.0) * np.maximum(strain, 0.0) * volume_m3 / dt_s

@@ -17,6 +17,7 @@ References
 ----------
 .. [1] Wong, J. Y. (2008). Theory of Ground Vehicles, 4th ed., Wiley, Ch. 2
    (pneumatic tires on deformable terrain).
+
 """
 
 from __future__ import annotations
@@ -25,9 +26,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
-    "contact_patch",
-    "flat_contact_length_m",
-    "rolling_radius_m",
+    'contact_patch',
+    'flat_contact_length_m',
+    'rolling_radius_m',
 ]
 
 
@@ -46,6 +47,7 @@ def rolling_radius_m(tire_radius_m: ArrayLike, deflection_m: ArrayLike) -> NDArr
     -------
     numpy.ndarray
         Rolling radius [m].
+
     """
     return np.asarray(tire_radius_m, dtype=float) - np.asarray(deflection_m, dtype=float)
 
@@ -67,6 +69,7 @@ def flat_contact_length_m(
     -------
     float or numpy.ndarray
         Contact length at zero sinkage [m].
+
     """
     return 2.0 * np.sqrt(deflection_m * (2.0 * tire_radius_m - deflection_m))
 
@@ -99,6 +102,7 @@ def contact_patch(
     References
     ----------
     Paper Table 1 (tire diameter 2R); [1].
+
     """
     # Plain arithmetic on the tire constants: the model calls this twice a step.
     z = np.clip(sinkage_m, 0.0, tire_radius_m)

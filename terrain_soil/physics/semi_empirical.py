@@ -12,6 +12,7 @@ References
    Application of test results to tire selection for off-road vehicles. WES TR 3-666.
 .. [3] Wismer, R. D., Luth, H. J. (1973). Off-road traction prediction for wheeled
    vehicles. Trans. ASAE 17(1), 8-10.
+
 """
 
 from __future__ import annotations
@@ -20,11 +21,11 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
-    "brixius_mobility_number",
-    "brixius_motion_resistance_ratio",
-    "wes_clay_mobility_number",
-    "wismer_luth_motion_resistance_ratio",
-    "wismer_luth_wheel_numeric",
+    'brixius_mobility_number',
+    'brixius_motion_resistance_ratio',
+    'wes_clay_mobility_number',
+    'wismer_luth_motion_resistance_ratio',
+    'wismer_luth_wheel_numeric',
 ]
 
 
@@ -58,6 +59,7 @@ def wes_clay_mobility_number(
     References
     ----------
     [2].
+
     """
     b = np.asarray(width_m)
     d = np.asarray(diameter_m)
@@ -94,9 +96,14 @@ def wismer_luth_wheel_numeric(
     References
     ----------
     [3].
+
     """
-    return (np.asarray(cone_index_pa) * np.asarray(width_m) * np.asarray(diameter_m)
-            / np.asarray(normal_load_n))
+    return (
+        np.asarray(cone_index_pa)
+        * np.asarray(width_m)
+        * np.asarray(diameter_m)
+        / np.asarray(normal_load_n)
+    )
 
 
 def wismer_luth_motion_resistance_ratio(wheel_numeric: ArrayLike) -> NDArray[np.float64]:
@@ -120,6 +127,7 @@ def wismer_luth_motion_resistance_ratio(wheel_numeric: ArrayLike) -> NDArray[np.
     References
     ----------
     [3].
+
     """
     return 1.2 / np.asarray(wheel_numeric, dtype=float) + 0.04
 
@@ -154,6 +162,7 @@ def brixius_mobility_number(
     References
     ----------
     [1].
+
     """
     b = np.asarray(width_m)
     d = np.asarray(diameter_m)
@@ -188,6 +197,7 @@ def brixius_motion_resistance_ratio(
     References
     ----------
     [1].
+
     """
     bn = np.asarray(mobility_number, dtype=float)
     return 1.0 / bn + 0.04 + 0.5 * np.asarray(slip) / np.sqrt(bn)

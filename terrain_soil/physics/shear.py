@@ -7,6 +7,7 @@ References
    as a function of slip for tracked vehicles in deformable soils. Proc. 1st Int.
    Conf. ISTVS, Turin.
 .. [2] Wong, J. Y. (2008). Theory of Ground Vehicles, 4th ed., Wiley, Sec. 2.4-2.5.
+
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["janosi_hanamoto_shear_stress", "janosi_hanamoto_thrust"]
+__all__ = ['janosi_hanamoto_shear_stress', 'janosi_hanamoto_thrust']
 
 
 def janosi_hanamoto_shear_stress(
@@ -50,6 +51,7 @@ def janosi_hanamoto_shear_stress(
     References
     ----------
     Paper Eq. (4); [1].
+
     """
     j = np.asarray(shear_displacement_m, dtype=float)
     tau_max = np.asarray(cohesion_pa) + np.asarray(normal_stress_pa) * np.tan(friction_angle_rad)
@@ -93,6 +95,7 @@ def janosi_hanamoto_thrust(
     References
     ----------
     Paper Eq. (4); [2], Eq. 2.56.
+
     """
     s = np.asarray(slip, dtype=float)
     k = np.asarray(shear_modulus_m, dtype=float)

@@ -14,6 +14,7 @@ References
    elastic foundations. Univ. Illinois Eng. Exp. Station Circular 24.
 .. [5] Soehne, W. (1958). Fundamentals of pressure distribution and soil
    compaction under tractor tires. Agricultural Engineering 39, 276-281.
+
 """
 
 from __future__ import annotations
@@ -22,12 +23,12 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
-    "boussinesq_sigma_z",
-    "cerruti_sigma_z",
-    "rectangle_sigma_z",
-    "rectangle_shear_sigma_z",
-    "patch_sigma_z",
-    "froehlich_patch_sigma_z",
+    'boussinesq_sigma_z',
+    'cerruti_sigma_z',
+    'rectangle_sigma_z',
+    'rectangle_shear_sigma_z',
+    'patch_sigma_z',
+    'froehlich_patch_sigma_z',
 ]
 
 
@@ -64,6 +65,7 @@ def boussinesq_sigma_z(
     References
     ----------
     Paper Eq. (1); [1], [2].
+
     """
     w = np.asarray(load_n, dtype=float)
     r = np.asarray(radial_distance_m, dtype=float)
@@ -105,6 +107,7 @@ def cerruti_sigma_z(
     ----------
     Paper Eq. (2); Cerruti, V. (1882), Ricerche intorno all'equilibrio dei
     corpi elastici isotropi, Atti R. Accad. Lincei 13.
+
     """
     h = np.asarray(load_n, dtype=float)
     x = np.asarray(x_m, dtype=float)
@@ -165,6 +168,7 @@ def rectangle_sigma_z(
     References
     ----------
     Paper Eq. (1) integrated over the contact patch; [1], [3], [4].
+
     """
     q = np.asarray(pressure_pa, dtype=float)
     half_l = 0.5 * np.asarray(length_m, dtype=float)
@@ -226,6 +230,7 @@ def rectangle_shear_sigma_z(
     References
     ----------
     Paper Eq. (2) integrated over the contact patch.
+
     """
     t = np.asarray(shear_pa, dtype=float)
     half_l = 0.5 * np.asarray(length_m, dtype=float)
@@ -285,6 +290,7 @@ def patch_sigma_z(
     References
     ----------
     Paper Eqs. (1) and (2) integrated over the patch; [3].
+
     """
     x = np.asarray(x_m)
     y = np.asarray(y_m)
@@ -366,6 +372,7 @@ def froehlich_patch_sigma_z(
     References
     ----------
     Paper Eq. (1); [2], [5].
+
     """
     nx, ny = 8, 4
     u = (np.arange(nx) + 0.5) / nx - 0.5

@@ -16,23 +16,23 @@ References
 .. [1] Paper Sections 3.2.1-3.2.2 and 4.2, Figs. 9-12.
 .. [2] Wong, J. Y. (2008). Theory of Ground Vehicles, 4th ed., Wiley, Ch. 6
    (steady-state turning).
+
 """
 
 from __future__ import annotations
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-
 from terrain_soil.physics.bulldozing import passive_bulldozing_force
 from terrain_soil.physics.constants import STANDARD_GRAVITY_M_S2
 
 __all__ = [
-    "lateral_force_demand_n",
-    "lateral_shear_capacity_n",
-    "lateral_bulldozing_capacity_n",
-    "lateral_displacement_m",
-    "lateral_power_w",
-    "max_turning_speed_m_s",
+    'lateral_force_demand_n',
+    'lateral_shear_capacity_n',
+    'lateral_bulldozing_capacity_n',
+    'lateral_displacement_m',
+    'lateral_power_w',
+    'max_turning_speed_m_s',
 ]
 
 _BELOW_ONE = float(np.nextafter(1.0, 0.0))
@@ -57,6 +57,7 @@ def lateral_force_demand_n(
     -------
     numpy.ndarray
         Lateral force demand [N].
+
     """
     v = np.asarray(speed_m_s, dtype=float)
     return np.asarray(normal_load_n) * v * v / (STANDARD_GRAVITY_M_S2 * np.asarray(turn_radius_m))
@@ -90,6 +91,7 @@ def lateral_shear_capacity_n(
     References
     ----------
     Paper Eq. (4).
+
     """
     return np.asarray(cohesion_pa) * np.asarray(contact_area_m2) + np.asarray(
         normal_load_n
@@ -123,6 +125,7 @@ def lateral_bulldozing_capacity_n(
     References
     ----------
     Paper Eq. (5), Section 3.2.2 (lateral bulldozing while turning).
+
     """
     return passive_bulldozing_force(
         contact_length_m, sinkage_m, unit_weight_n_per_m3, cohesion_pa, friction_angle_rad
@@ -152,6 +155,7 @@ def lateral_displacement_m(
     References
     ----------
     Paper Eqs. (4)-(5), Section 3.2.2 ("the lateral displacement can be estimated").
+
     """
     ratio = np.abs(np.asarray(force_demand_n, dtype=float)) / np.asarray(capacity_n, dtype=float)
     # Clipped below 1 so that log1p stays finite; where the tire slides it becomes inf below.
@@ -183,6 +187,7 @@ def lateral_power_w(
     -------
     numpy.ndarray
         Power [W].
+
     """
     return (
         np.abs(np.asarray(force_demand_n))
@@ -215,6 +220,7 @@ def max_turning_speed_m_s(
     References
     ----------
     Paper Section 4.2, Fig. 12.
+
     """
     return np.sqrt(
         STANDARD_GRAVITY_M_S2

@@ -7,28 +7,27 @@ Filled from model steps (the evaluator) or from a node's snapshot and totals mes
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+import math
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-
 from terrain_soil.bridge.messages import decode_vehicle_totals, decode_wheel_snapshot
-from terrain_soil.core.results import MECHANISMS, VEHICLE_FIELDS, WHEEL_FIELDS, StepResult
+from terrain_soil.core.results import MECHANISMS, StepResult, VEHICLE_FIELDS, WHEEL_FIELDS
 
 __all__ = [
-    "POWER_FIELDS",
-    "ResultLog",
-    "field_of",
-    "log_from_output_messages",
-    "mechanism_energy_j",
-    "path_length_m",
+    'POWER_FIELDS',
+    'ResultLog',
+    'field_of',
+    'log_from_output_messages',
+    'mechanism_energy_j',
+    'path_length_m',
 ]
 
 #: The wheel-table power fields of :data:`MECHANISMS`, in that order.
-POWER_FIELDS = tuple(f"power_{m}_w" for m in MECHANISMS)
+POWER_FIELDS = tuple(f'power_{m}_w' for m in MECHANISMS)
 # A pose step longer than this is a jump (another pose source), not travelled distance.
 _PATH_JUMP_M = 50.0
 
@@ -51,13 +50,27 @@ class ResultLog:
     y_m: list[float] = field(default_factory=list)
     stale: list[bool] = field(default_factory=list)
 
-    def add(self, time_s: float, result: StepResult, pose: tuple[float, float, float] | None,
-            stale: bool) -> None:
+    def add(
+        self,
+        time_s: float,
+        result: StepResult,
+        pose: tuple[float, float, float] | None,
+        stale: bool,
+    ) -> None:
         """Append one step of the model (time relative to the start) [s]."""
-        self.add_row(time_s, result.time_s, result.wheel_table(), result.vehicle_row(), pose, stale)
+        self.add_row(
+            time_s, result.time_s, result.wheel_table(), result.vehicle_row(), pose, stale
+        )
 
-    def add_row(self, time_s: float, model_time_s: float, table: NDArray, vehicle: NDArray,
-                pose: tuple[float, float, float] | None, stale: bool) -> None:
+    def add_row(
+        self,
+        time_s: float,
+        model_time_s: float,
+        table: NDArray,
+        vehicle: NDArray,
+        pose: tuple[float, float, float] | None,
+        stale: bool,
+    ) -> None:
         """Append one step given as a wheel table (WHEEL_FIELDS columns) and a vehicle row."""
         self.time_s.append(float(time_s))
         self.model_time_s.append(float(model_time_s))
@@ -79,15 +92,19 @@ class ResultLog:
         """
         n_wheels = len(self.wheel_names)
         return {
-            "time_s": np.asarray(self.time_s, dtype=float),
-            "model_time_s": np.asarray(self.model_time_s, dtype=float),
-            "x_m": np.asarray(self.x_m, dtype=float),
-            "y_m": np.asarray(self.y_m, dtype=float),
-            "stale": np.asarray(self.stale, dtype=bool),
-            "table": (np.stack(self.tables) if self.tables
-                      else np.zeros((0, n_wheels, len(WHEEL_FIELDS)))),
-            "vehicle": (np.stack(self.vehicle) if self.vehicle
-                        else np.zeros((0, len(VEHICLE_FIELDS)))),
+            'time_s': np.asarray(self.time_s, dtype=float),
+            'model_time_s': np.asarray(self.model_time_s, dtype=float),
+            'x_m': np.asarray(self.x_m, dtype=float),
+            'y_m': np.asarray(self.y_m, dtype=float),
+            'stale': np.asarray(self.stale, dtype=bool),
+            'table': (
+                np.stack(self.tables)
+                if self.tables
+                else np.zeros((0, n_wheels, len(WHEEL_FIELDS)))
+            ),
+            'vehicle': (
+                np.stack(self.vehicle) if self.vehicle else np.zeros((0, len(VEHICLE_FIELDS)))
+            ),
         }
 
 
@@ -104,11 +121,11 @@ def mechanism_energy_j(log: ResultLog) -> NDArray:
     are the increments of model time, which stands still on stale steps.
     """
     a = log.arrays()
-    tau = a["model_time_s"]
+    tau = a['model_time_s']
     dt = np.diff(np.concatenate(([0.0], tau)))
     # A model reset starts model time again from zero.
     dt = np.where(dt < 0.0, tau, dt)
-    powers = np.stack([field_of(a["table"], f) for f in POWER_FIELDS], axis=-1)
+    powers = np.stack([field_of(a['table'], f) for f in POWER_FIELDS], axis=-1)
     return np.cumsum(powers * dt[:, None, None], axis=0)
 
 
@@ -126,9 +143,14 @@ def path_length_m(x: NDArray, y: NDArray) -> float:
     return float(step[step < _PATH_JUMP_M].sum())
 
 
-def log_from_output_messages(wheel_names: Sequence[str], snapshots: Sequence[tuple[int, Any]],
-                             totals: Sequence[tuple[int, Any]], *, start_ns: int | None = None,
-                             poses: Sequence[tuple[int, float, float]] = ()) -> ResultLog:
+def log_from_output_messages(
+    wheel_names: Sequence[str],
+    snapshots: Sequence[tuple[int, Any]],
+    totals: Sequence[tuple[int, Any]],
+    *,
+    start_ns: int | None = None,
+    poses: Sequence[tuple[int, float, float]] = (),
+) -> ResultLog:
     """
     A :class:`ResultLog` from a node's snapshot and vehicle-totals messages.
 
@@ -153,20 +175,27 @@ def log_from_output_messages(wheel_names: Sequence[str], snapshots: Sequence[tup
     LayoutError
         When a snapshot's layout does not match ``wheel_names`` and WHEEL_FIELDS, or a
         totals message's VEHICLE_FIELDS.
+
     """
     log = ResultLog(list(wheel_names))
     if not snapshots:
         return log
     t0 = snapshots[0][0] if start_ns is None else start_ns
     pose_t = np.array([p[0] for p in poses], dtype=np.int64)
-    fz = WHEEL_FIELDS.index("force_z_n")
+    fz = WHEEL_FIELDS.index('force_z_n')
     for (t_ns, snap), (_, tot) in zip(snapshots, totals):
         model_time_s, table = decode_wheel_snapshot(snap, wheel_names)
         pose = None
         if len(pose_t):
-            k = int(np.searchsorted(pose_t, t_ns, side="right")) - 1
+            k = int(np.searchsorted(pose_t, t_ns, side='right')) - 1
             if k >= 0:
                 pose = (poses[k][1], poses[k][2], 0.0)
-        log.add_row((t_ns - t0) * 1e-9, model_time_s, table, decode_vehicle_totals(tot)[1],
-                    pose, bool(np.all(table[:, fz] == 0.0)))
+        log.add_row(
+            (t_ns - t0) * 1e-9,
+            model_time_s,
+            table,
+            decode_vehicle_totals(tot)[1],
+            pose,
+            bool(np.all(table[:, fz] == 0.0)),
+        )
     return log

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike
 
-__all__ = ["plot_paper_bars", "plot_paper_lines"]
+__all__ = ['plot_paper_bars', 'plot_paper_lines']
 
 _PAPER_FIGSIZE_IN = (6.4, 4.2)
 _PAPER_DPI = 120
@@ -34,9 +34,9 @@ def plot_paper_lines(
     title: str,
     log_y: bool = False,
     event_x: Sequence[float] = (),
-    event_label: str = "",
+    event_label: str = '',
     reference_y: float | None = None,
-    reference_label: str = "",
+    reference_label: str = '',
 ) -> Path:
     """
     Draw one paper figure: labelled curves of y against x, written as a PNG.
@@ -66,12 +66,13 @@ def plot_paper_lines(
     -------
     Path
         The file written.
+
     """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
     path = Path(path)
-    fig = Figure(figsize=_PAPER_FIGSIZE_IN, dpi=_PAPER_DPI, layout="constrained")
+    fig = Figure(figsize=_PAPER_FIGSIZE_IN, dpi=_PAPER_DPI, layout='constrained')
     FigureCanvasAgg(fig)
     ax = fig.add_subplot()
     for label, x, y in curves:
@@ -81,16 +82,21 @@ def plot_paper_lines(
             y_plot = np.where(y_plot > 0.0, y_plot, np.nan)
         ax.plot(np.asarray(x, dtype=float), y_plot, label=label)
     for k, x_event in enumerate(event_x):
-        ax.axvline(x_event, color="0.6", lw=0.7, ls=":",
-                   label=event_label if k == 0 and event_label else None)
+        ax.axvline(
+            x_event,
+            color='0.6',
+            lw=0.7,
+            ls=':',
+            label=event_label if k == 0 and event_label else None,
+        )
     if reference_y is not None:
-        ax.axhline(reference_y, color="0.3", lw=0.9, ls="--", label=reference_label or None)
+        ax.axhline(reference_y, color='0.3', lw=0.9, ls='--', label=reference_label or None)
     if log_y:
-        ax.set_yscale("log")
+        ax.set_yscale('log')
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     ax.set_title(title, fontsize=10)
-    ax.grid(True, which="major", alpha=0.3)
+    ax.grid(True, which='major', alpha=0.3)
     if ax.get_legend_handles_labels()[1]:
         ax.legend(fontsize=8)
     fig.savefig(path)
@@ -123,40 +129,41 @@ def plot_paper_bars(
     -------
     Path
         The file written.
+
     """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
     path = Path(path)
     heights = np.asarray(values, dtype=float)
-    fig = Figure(figsize=_PAPER_FIGSIZE_IN, dpi=_PAPER_DPI, layout="constrained")
+    fig = Figure(figsize=_PAPER_FIGSIZE_IN, dpi=_PAPER_DPI, layout='constrained')
     FigureCanvasAgg(fig)
     ax = fig.add_subplot()
     positions = np.arange(len(heights))
-    bars = ax.bar(positions, heights, color=[f"C{k}" for k in range(len(heights))])
-    ax.bar_label(bars, labels=[f"{h:.3f}" for h in heights], fontsize=8)
+    bars = ax.bar(positions, heights, color=[f'C{k}' for k in range(len(heights))])
+    ax.bar_label(bars, labels=[f'{h:.3f}' for h in heights], fontsize=8)
     ax.set_xticks(positions, list(labels), fontsize=8)
     ax.set_ylabel(ylabel)
     ax.set_title(title, fontsize=10)
-    ax.grid(True, axis="y", alpha=0.3)
+    ax.grid(True, axis='y', alpha=0.3)
     fig.savefig(path)
     return path
 
 
 # --- terrain-soil-eval and terrain-soil-demo (terrain_soil.bag.evaluate) -------------------
-__all__ += ["plot_eval_energy", "plot_eval_power", "plot_eval_rut_map", "plot_eval_sinkage"]
+__all__ += ['plot_eval_energy', 'plot_eval_power', 'plot_eval_rut_map', 'plot_eval_sinkage']
 
 _EVAL_FIGSIZE_IN = (7.0, 4.2)
 _EVAL_DPI = 110
 # PNG text chunks without the matplotlib version, so the bytes depend on the data only.
-_EVAL_PNG_METADATA = {"Software": None}
+_EVAL_PNG_METADATA = {'Software': None}
 
 
 def _eval_figure(title: str) -> tuple[object, object]:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=_EVAL_FIGSIZE_IN, dpi=_EVAL_DPI, layout="constrained")
+    fig = Figure(figsize=_EVAL_FIGSIZE_IN, dpi=_EVAL_DPI, layout='constrained')
     FigureCanvasAgg(fig)
     ax = fig.add_subplot()
     ax.set_title(title, fontsize=10)
@@ -169,8 +176,14 @@ def _eval_save(fig: object, path: Path) -> Path:
     return path
 
 
-def plot_eval_sinkage(path: str | Path, time_s: ArrayLike, wheel_names: Sequence[str],
-                      sinkage_m: ArrayLike, *, title: str = "sinkage per wheel") -> Path:
+def plot_eval_sinkage(
+    path: str | Path,
+    time_s: ArrayLike,
+    wheel_names: Sequence[str],
+    sinkage_m: ArrayLike,
+    *,
+    title: str = 'sinkage per wheel',
+) -> Path:
     """
     Sinkage of every wheel over time, as a PNG.
 
@@ -190,6 +203,7 @@ def plot_eval_sinkage(path: str | Path, time_s: ArrayLike, wheel_names: Sequence
     Returns
     -------
     Path
+
     """
     path = Path(path)
     fig, ax = _eval_figure(title)
@@ -197,15 +211,20 @@ def plot_eval_sinkage(path: str | Path, time_s: ArrayLike, wheel_names: Sequence
     z = np.asarray(sinkage_m, dtype=float).reshape(len(t), -1)
     for w, name in enumerate(wheel_names):
         ax.plot(t, 1e3 * z[:, w], lw=1.0, label=name)
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("sinkage [mm]")
+    ax.set_xlabel('time [s]')
+    ax.set_ylabel('sinkage [mm]')
     if len(wheel_names):
         ax.legend(fontsize=7, ncol=2)
     return _eval_save(fig, path)
 
 
-def plot_eval_power(path: str | Path, time_s: ArrayLike, power_by_mechanism_w: dict[str, ArrayLike],
-                    *, title: str = "power by mechanism") -> Path:
+def plot_eval_power(
+    path: str | Path,
+    time_s: ArrayLike,
+    power_by_mechanism_w: dict[str, ArrayLike],
+    *,
+    title: str = 'power by mechanism',
+) -> Path:
     """
     Vehicle power into the soil by mechanism over time, stacked, as a PNG.
 
@@ -223,22 +242,28 @@ def plot_eval_power(path: str | Path, time_s: ArrayLike, power_by_mechanism_w: d
     Returns
     -------
     Path
+
     """
     path = Path(path)
     fig, ax = _eval_figure(title)
     t = np.asarray(time_s, dtype=float)
-    labels = [m.replace("_", " ") for m in power_by_mechanism_w]
+    labels = [m.replace('_', ' ') for m in power_by_mechanism_w]
     stack = [1e-3 * np.asarray(v, dtype=float) for v in power_by_mechanism_w.values()]
     if len(t) and stack:
         ax.stackplot(t, *stack, labels=labels, alpha=0.85)
-        ax.legend(fontsize=8, loc="upper left")
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("power [kW]")
+        ax.legend(fontsize=8, loc='upper left')
+    ax.set_xlabel('time [s]')
+    ax.set_ylabel('power [kW]')
     return _eval_save(fig, path)
 
 
-def plot_eval_energy(path: str | Path, time_s: ArrayLike, energy_by_mechanism_j: dict[str, ArrayLike],
-                     *, title: str = "cumulative energy") -> Path:
+def plot_eval_energy(
+    path: str | Path,
+    time_s: ArrayLike,
+    energy_by_mechanism_j: dict[str, ArrayLike],
+    *,
+    title: str = 'cumulative energy',
+) -> Path:
     """
     Cumulative vehicle energy into the soil by mechanism and in total, as a PNG.
 
@@ -256,6 +281,7 @@ def plot_eval_energy(path: str | Path, time_s: ArrayLike, energy_by_mechanism_j:
     Returns
     -------
     Path
+
     """
     path = Path(path)
     fig, ax = _eval_figure(title)
@@ -264,17 +290,25 @@ def plot_eval_energy(path: str | Path, time_s: ArrayLike, energy_by_mechanism_j:
     for name, values in energy_by_mechanism_j.items():
         e = np.asarray(values, dtype=float)
         total = total + e
-        ax.plot(t, 1e-3 * e, lw=1.0, label=name.replace("_", " "))
-    ax.plot(t, 1e-3 * total, color="k", lw=1.6, label="total")
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("energy [kJ]")
-    ax.legend(fontsize=8, loc="upper left")
+        ax.plot(t, 1e-3 * e, lw=1.0, label=name.replace('_', ' '))
+    ax.plot(t, 1e-3 * total, color='k', lw=1.6, label='total')
+    ax.set_xlabel('time [s]')
+    ax.set_ylabel('energy [kJ]')
+    ax.legend(fontsize=8, loc='upper left')
     return _eval_save(fig, path)
 
 
-def plot_eval_rut_map(path: str | Path, x_m: ArrayLike, y_m: ArrayLike, rut_depth_m: ArrayLike,
-                      resolution_m: float, path_x_m: ArrayLike, path_y_m: ArrayLike, *,
-                      title: str = "rut depth") -> Path:
+def plot_eval_rut_map(
+    path: str | Path,
+    x_m: ArrayLike,
+    y_m: ArrayLike,
+    rut_depth_m: ArrayLike,
+    resolution_m: float,
+    path_x_m: ArrayLike,
+    path_y_m: ArrayLike,
+    *,
+    title: str = 'rut depth',
+) -> Path:
     """
     Map of rut depth on the soil columns with the vehicle path drawn over it, as a PNG.
 
@@ -299,6 +333,7 @@ def plot_eval_rut_map(path: str | Path, x_m: ArrayLike, y_m: ArrayLike, rut_dept
     Returns
     -------
     Path
+
     """
     path = Path(path)
     fig, ax = _eval_figure(title)
@@ -311,7 +346,7 @@ def plot_eval_rut_map(path: str | Path, x_m: ArrayLike, y_m: ArrayLike, rut_dept
         # After a jump (a pose source taking over) only the final stretch is mapped.
         jumps = np.flatnonzero(np.hypot(np.diff(px), np.diff(py)) > 50.0)
         if len(jumps):
-            px, py = px[jumps[-1] + 1:], py[jumps[-1] + 1:]
+            px, py = px[jumps[-1] + 1 :], py[jumps[-1] + 1 :]
     x = np.asarray(x_m, dtype=float)
     y = np.asarray(y_m, dtype=float)
     rut = np.asarray(rut_depth_m, dtype=float)
@@ -324,22 +359,36 @@ def plot_eval_rut_map(path: str | Path, x_m: ArrayLike, y_m: ArrayLike, rut_dept
         x, y, rut = x[inside], y[inside], rut[inside]
     ref_pts = px if len(px) else x
     ref_pts_y = py if len(py) else y
-    ox = 1000.0 * np.floor(ref_pts.min() / 1000.0) if len(ref_pts) and abs(ref_pts.min()) > 1e4 else 0.0
-    oy = 1000.0 * np.floor(ref_pts_y.min() / 1000.0) if len(ref_pts_y) and abs(ref_pts_y.min()) > 1e4 else 0.0
+    ox = (
+        1000.0 * np.floor(ref_pts.min() / 1000.0)
+        if len(ref_pts) and abs(ref_pts.min()) > 1e4
+        else 0.0
+    )
+    oy = (
+        1000.0 * np.floor(ref_pts_y.min() / 1000.0)
+        if len(ref_pts_y) and abs(ref_pts_y.min()) > 1e4
+        else 0.0
+    )
     if len(x):
         ix = np.round((x - x.min()) / resolution_m).astype(int)
         iy = np.round((y - y.min()) / resolution_m).astype(int)
         image = np.full((iy.max() + 1, ix.max() + 1), np.nan)
         image[iy, ix] = 1e3 * rut
-        extent = (x.min() - ox - 0.5 * resolution_m, x.max() - ox + 0.5 * resolution_m,
-                  y.min() - oy - 0.5 * resolution_m, y.max() - oy + 0.5 * resolution_m)
-        im = ax.imshow(image, origin="lower", extent=extent, cmap="viridis", interpolation="nearest")
-        fig.colorbar(im, ax=ax, label="rut depth [mm]", shrink=0.9)
+        extent = (
+            x.min() - ox - 0.5 * resolution_m,
+            x.max() - ox + 0.5 * resolution_m,
+            y.min() - oy - 0.5 * resolution_m,
+            y.max() - oy + 0.5 * resolution_m,
+        )
+        im = ax.imshow(
+            image, origin='lower', extent=extent, cmap='viridis', interpolation='nearest'
+        )
+        fig.colorbar(im, ax=ax, label='rut depth [mm]', shrink=0.9)
     if len(px):
-        ax.plot(px - ox, py - oy, color="tab:red", lw=0.8, label="vehicle path")
-        ax.plot(px[:1] - ox, py[:1] - oy, "o", color="tab:red", ms=4, label="start")
-        ax.legend(fontsize=8, loc="upper right")
-    ax.set_aspect("equal")
-    ax.set_xlabel("x [m]" if ox == 0.0 else f"x - {ox:.0f} [m]")
-    ax.set_ylabel("y [m]" if oy == 0.0 else f"y - {oy:.0f} [m]")
+        ax.plot(px - ox, py - oy, color='tab:red', lw=0.8, label='vehicle path')
+        ax.plot(px[:1] - ox, py[:1] - oy, 'o', color='tab:red', ms=4, label='start')
+        ax.legend(fontsize=8, loc='upper right')
+    ax.set_aspect('equal')
+    ax.set_xlabel('x [m]' if ox == 0.0 else f'x - {ox:.0f} [m]')
+    ax.set_ylabel('y [m]' if oy == 0.0 else f'y - {oy:.0f} [m]')
     return _eval_save(fig, path)

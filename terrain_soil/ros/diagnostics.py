@@ -9,13 +9,12 @@ turns them, the input tracker and the soil grid into the entries of
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+import math
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from std_msgs.msg import Header
-
 from terrain_soil.bridge.inputs import InputTracker
 from terrain_soil.bridge.loop import Tick, TickStatus
 from terrain_soil.core.model import TerrainModel
@@ -41,6 +40,7 @@ class LoopStats:
         Totals since start: ticks; ticks whose work took longer than the period;
         ticks more than 1.5 periods after the previous one; ModelErrors caught;
         ticks with stale or missing inputs; jumps back of the node clock.
+
     """
 
     period_s: float
@@ -50,7 +50,7 @@ class LoopStats:
     model_errors: int = 0
     stale_ticks: int = 0
     clock_resets: int = 0
-    last_model_error: str = ""
+    last_model_error: str = ''
     last_tick_s: float | None = None
     _window: dict[str, float] = field(default_factory=dict)
 
@@ -59,9 +59,18 @@ class LoopStats:
 
     @staticmethod
     def _empty_window(start_s: float | None) -> dict[str, float]:
-        return {"start_s": math.nan if start_s is None else start_s, "ticks": 0, "steps": 0,
-                "step_sum_s": 0.0, "step_max_s": 0.0, "work_sum_s": 0.0, "work_max_s": 0.0,
-                "overruns": 0, "model_errors": 0, "stale_ticks": 0}
+        return {
+            'start_s': math.nan if start_s is None else start_s,
+            'ticks': 0,
+            'steps': 0,
+            'step_sum_s': 0.0,
+            'step_max_s': 0.0,
+            'work_sum_s': 0.0,
+            'work_max_s': 0.0,
+            'overruns': 0,
+            'model_errors': 0,
+            'stale_ticks': 0,
+        }
 
     def record(self, tick: Tick, work_s: float, step_s: float | None) -> None:
         """
@@ -82,8 +91,8 @@ class LoopStats:
             self.last_tick_s = tick.time_s
             self._window = self._empty_window(tick.time_s)
             return
-        if math.isnan(self._window["start_s"]):
-            self._window["start_s"] = tick.time_s - tick.dt_s
+        if math.isnan(self._window['start_s']):
+            self._window['start_s'] = tick.time_s - tick.dt_s
         if self.last_tick_s is not None and tick.dt_s > _LATE_FACTOR * self.period_s:
             self.late_ticks += 1
         self.last_tick_s = tick.time_s
@@ -91,22 +100,22 @@ class LoopStats:
         model_error = tick.error
         w = self._window
         self.ticks += 1
-        w["ticks"] += 1
-        w["work_sum_s"] += work_s
-        w["work_max_s"] = max(w["work_max_s"], work_s)
+        w['ticks'] += 1
+        w['work_sum_s'] += work_s
+        w['work_max_s'] = max(w['work_max_s'], work_s)
         if work_s > self.period_s:
             self.overruns += 1
-            w["overruns"] += 1
+            w['overruns'] += 1
         if step_s is not None:
-            w["steps"] += 1
-            w["step_sum_s"] += step_s
-            w["step_max_s"] = max(w["step_max_s"], step_s)
+            w['steps'] += 1
+            w['step_sum_s'] += step_s
+            w['step_max_s'] = max(w['step_max_s'], step_s)
         if stale:
             self.stale_ticks += 1
-            w["stale_ticks"] += 1
+            w['stale_ticks'] += 1
         if model_error is not None:
             self.model_errors += 1
-            w["model_errors"] += 1
+            w['model_errors'] += 1
             self.last_model_error = model_error
 
     def take_window(self, now_s: float) -> dict[str, float]:
@@ -119,20 +128,21 @@ class LoopStats:
             ``achieved_rate_hz`` (ticks per second of node clock), ``step_mean_s``,
             ``step_max_s``, ``work_mean_s``, ``work_max_s``, ``overruns``,
             ``model_errors``, ``stale_ticks``, ``ticks``.
+
         """
         w, self._window = self._window, self._empty_window(now_s)
-        span_s = now_s - w["start_s"]
-        ticks = w["ticks"]
+        span_s = now_s - w['start_s']
+        ticks = w['ticks']
         return {
-            "ticks": ticks,
-            "achieved_rate_hz": ticks / span_s if span_s > 0.0 else 0.0,
-            "step_mean_s": w["step_sum_s"] / w["steps"] if w["steps"] else 0.0,
-            "step_max_s": w["step_max_s"],
-            "work_mean_s": w["work_sum_s"] / ticks if ticks else 0.0,
-            "work_max_s": w["work_max_s"],
-            "overruns": w["overruns"],
-            "model_errors": w["model_errors"],
-            "stale_ticks": w["stale_ticks"],
+            'ticks': ticks,
+            'achieved_rate_hz': ticks / span_s if span_s > 0.0 else 0.0,
+            'step_mean_s': w['step_sum_s'] / w['steps'] if w['steps'] else 0.0,
+            'step_max_s': w['step_max_s'],
+            'work_mean_s': w['work_sum_s'] / ticks if ticks else 0.0,
+            'work_max_s': w['work_max_s'],
+            'overruns': w['overruns'],
+            'model_errors': w['model_errors'],
+            'stale_ticks': w['stale_ticks'],
         }
 
 
@@ -186,82 +196,113 @@ def diagnostic_statuses(
     Returns
     -------
     list of Status
+
     """
     ms = 1e3
     loop_values = {
-        "achieved_rate_hz": f"{window['achieved_rate_hz']:.1f}",
-        "target_rate_hz": f"{target_rate_hz:.1f}",
-        "step_time_mean_ms": f"{window['step_mean_s'] * ms:.3f}",
-        "step_time_max_ms": f"{window['step_max_s'] * ms:.3f}",
-        "tick_work_mean_ms": f"{window['work_mean_s'] * ms:.3f}",
-        "tick_work_max_ms": f"{window['work_max_s'] * ms:.3f}",
-        "overruns": str(int(window["overruns"])),
-        "overruns_total": str(loop.overruns),
-        "late_ticks_total": str(loop.late_ticks),
-        "model_errors_total": str(loop.model_errors),
-        "last_model_error": loop.last_model_error,
-        "node_clock_resets_total": str(loop.clock_resets),
-        "ticks_total": str(loop.ticks),
+        'achieved_rate_hz': f'{window["achieved_rate_hz"]:.1f}',
+        'target_rate_hz': f'{target_rate_hz:.1f}',
+        'step_time_mean_ms': f'{window["step_mean_s"] * ms:.3f}',
+        'step_time_max_ms': f'{window["step_max_s"] * ms:.3f}',
+        'tick_work_mean_ms': f'{window["work_mean_s"] * ms:.3f}',
+        'tick_work_max_ms': f'{window["work_max_s"] * ms:.3f}',
+        'overruns': str(int(window['overruns'])),
+        'overruns_total': str(loop.overruns),
+        'late_ticks_total': str(loop.late_ticks),
+        'model_errors_total': str(loop.model_errors),
+        'last_model_error': loop.last_model_error,
+        'node_clock_resets_total': str(loop.clock_resets),
+        'ticks_total': str(loop.ticks),
     }
-    if window["model_errors"]:
-        loop_status = Status(2, f"{NODE_NAME}: loop", f"{int(window['model_errors'])} model "
-                             f"errors, zero forces sent: {loop.last_model_error}", loop_values)
-    elif window["overruns"] or window["achieved_rate_hz"] < 0.9 * target_rate_hz:
-        loop_status = Status(1, f"{NODE_NAME}: loop",
-                             f"{window['achieved_rate_hz']:.1f} Hz of {target_rate_hz:.1f} Hz, "
-                             f"{int(window['overruns'])} overruns", loop_values)
+    if window['model_errors']:
+        loop_status = Status(
+            2,
+            f'{NODE_NAME}: loop',
+            f'{int(window["model_errors"])} model '
+            f'errors, zero forces sent: {loop.last_model_error}',
+            loop_values,
+        )
+    elif window['overruns'] or window['achieved_rate_hz'] < 0.9 * target_rate_hz:
+        loop_status = Status(
+            1,
+            f'{NODE_NAME}: loop',
+            f'{window["achieved_rate_hz"]:.1f} Hz of {target_rate_hz:.1f} Hz, '
+            f'{int(window["overruns"])} overruns',
+            loop_values,
+        )
     else:
-        loop_status = Status(0, f"{NODE_NAME}: loop", f"{window['achieved_rate_hz']:.1f} Hz",
-                             loop_values)
+        loop_status = Status(
+            0, f'{NODE_NAME}: loop', f'{window["achieved_rate_hz"]:.1f} Hz', loop_values
+        )
 
-    pose_source = ("integrated odometry twist" if tracker.integrating_twist
-                   else (pose_topic or "odometry pose"))
+    pose_source = (
+        'integrated odometry twist'
+        if tracker.integrating_twist
+        else (pose_topic or 'odometry pose')
+    )
     input_values = {
-        "input_age_s": f"{input_age_s:.3f}" if math.isfinite(input_age_s) else "inf",
-        "stale_input_timeout_s": f"{stale_timeout_s:.3f}",
-        "stale_ticks": str(int(window["stale_ticks"])),
-        "stale_ticks_total": str(loop.stale_ticks),
-        "pose_source": pose_source,
-        "ignored_joints": ",".join(sorted(tracker.ignored_joints)),
-        "missing_wheels": ",".join(tracker.missing_wheels()),
-        "last_rejection": tracker.last_rejection.detail if tracker.last_rejection else "",
+        'input_age_s': f'{input_age_s:.3f}' if math.isfinite(input_age_s) else 'inf',
+        'stale_input_timeout_s': f'{stale_timeout_s:.3f}',
+        'stale_ticks': str(int(window['stale_ticks'])),
+        'stale_ticks_total': str(loop.stale_ticks),
+        'pose_source': pose_source,
+        'ignored_joints': ','.join(sorted(tracker.ignored_joints)),
+        'missing_wheels': ','.join(tracker.missing_wheels()),
+        'last_rejection': tracker.last_rejection.detail if tracker.last_rejection else '',
     }
     counts = dict(tracker.counts)
-    input_values["input_clock_resets_total"] = str(counts.pop("clock_reset", 0))
-    input_values.update({f"rejected.{kind}": str(n) for kind, n in sorted(counts.items())})
-    new_resets = new_rejections.get("clock_reset", 0)
-    new_rejections = {k: n for k, n in new_rejections.items() if k != "clock_reset"}
+    input_values['input_clock_resets_total'] = str(counts.pop('clock_reset', 0))
+    input_values.update({f'rejected.{kind}': str(n) for kind, n in sorted(counts.items())})
+    new_resets = new_rejections.get('clock_reset', 0)
+    new_rejections = {k: n for k, n in new_rejections.items() if k != 'clock_reset'}
     n_new = sum(new_rejections.values())
     if abs(input_age_s) > stale_timeout_s:
         ahead = math.isfinite(input_age_s) and input_age_s < 0.0
-        why = (f"inputs stamped {-input_age_s:.2f} s ahead of the node clock (use_sim_time?)"
-               if ahead else f"inputs stale (age {input_values['input_age_s']} s > "
-               f"{stale_timeout_s:g} s)")
-        inputs_status = Status(1, f"{NODE_NAME}: inputs", why + ": zero forces", input_values)
+        why = (
+            f'inputs stamped {-input_age_s:.2f} s ahead of the node clock (use_sim_time?)'
+            if ahead
+            else f'inputs stale (age {input_values["input_age_s"]} s > {stale_timeout_s:g} s)'
+        )
+        inputs_status = Status(1, f'{NODE_NAME}: inputs', why + ': zero forces', input_values)
     elif new_resets:
-        inputs_status = Status(1, f"{NODE_NAME}: inputs", f"input stamps jumped back {new_resets} "
-                               "time(s) (simulator reset): soil reset", input_values)
+        inputs_status = Status(
+            1,
+            f'{NODE_NAME}: inputs',
+            f'input stamps jumped back {new_resets} time(s) (simulator reset): soil reset',
+            input_values,
+        )
     elif n_new:
-        kinds = ", ".join(f"{k} x{n}" for k, n in sorted(new_rejections.items()))
-        inputs_status = Status(1, f"{NODE_NAME}: inputs",
-                               f"{n_new} inputs rejected ({kinds}): {input_values['last_rejection']}",
-                               input_values)
-    elif input_values["missing_wheels"]:
-        inputs_status = Status(1, f"{NODE_NAME}: inputs",
-                               f"no spin rate yet for {input_values['missing_wheels']}", input_values)
+        kinds = ', '.join(f'{k} x{n}' for k, n in sorted(new_rejections.items()))
+        inputs_status = Status(
+            1,
+            f'{NODE_NAME}: inputs',
+            f'{n_new} inputs rejected ({kinds}): {input_values["last_rejection"]}',
+            input_values,
+        )
+    elif input_values['missing_wheels']:
+        inputs_status = Status(
+            1,
+            f'{NODE_NAME}: inputs',
+            f'no spin rate yet for {input_values["missing_wheels"]}',
+            input_values,
+        )
     else:
-        inputs_status = Status(0, f"{NODE_NAME}: inputs", "ok", input_values)
+        inputs_status = Status(0, f'{NODE_NAME}: inputs', 'ok', input_values)
 
     grid = model.grid
     soil_values = {
-        "grid_memory_bytes": str(grid.memory_bytes),
-        "grid_memory_mib": f"{grid.memory_bytes / 2**20:.1f}",
-        "tiles": str(grid.n_tiles),
-        "resolution_m": f"{grid.resolution_m:g}",
-        "model_time_s": f"{model.time_s:.3f}",
+        'grid_memory_bytes': str(grid.memory_bytes),
+        'grid_memory_mib': f'{grid.memory_bytes / 2**20:.1f}',
+        'tiles': str(grid.n_tiles),
+        'resolution_m': f'{grid.resolution_m:g}',
+        'model_time_s': f'{model.time_s:.3f}',
     }
-    soil_status = Status(0, f"{NODE_NAME}: soil", f"{soil_values['grid_memory_mib']} MiB in "
-                         f"{grid.n_tiles} tiles", soil_values)
+    soil_status = Status(
+        0,
+        f'{NODE_NAME}: soil',
+        f'{soil_values["grid_memory_mib"]} MiB in {grid.n_tiles} tiles',
+        soil_values,
+    )
     return [loop_status, inputs_status, soil_status]
 
 
@@ -269,8 +310,14 @@ def diagnostic_array(statuses: list[Status], stamp: object) -> DiagnosticArray:
     """The ``/diagnostics`` message of ``statuses``, stamped ``stamp`` (builtin_interfaces/Time)."""
     return DiagnosticArray(
         header=Header(stamp=stamp),
-        status=[DiagnosticStatus(level=bytes([s.level]), name=s.name, message=s.message,
-                                 hardware_id=NODE_NAME,
-                                 values=[KeyValue(key=k, value=v) for k, v in s.values.items()])
-                for s in statuses],
+        status=[
+            DiagnosticStatus(
+                level=bytes([s.level]),
+                name=s.name,
+                message=s.message,
+                hardware_id=NODE_NAME,
+                values=[KeyValue(key=k, value=v) for k, v in s.values.items()],
+            )
+            for s in statuses
+        ],
     )

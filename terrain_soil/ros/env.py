@@ -11,15 +11,21 @@ starts); this module therefore does not import ``rclpy``.
 
 from __future__ import annotations
 
+from collections.abc import Mapping, MutableMapping
 import fcntl
 import os
 import tempfile
-from collections.abc import Mapping, MutableMapping
 
 from terrain_soil.bridge.topics import msg_config_dir
 
-__all__ = ["DOMAIN_ID_MAX", "domain_id_for", "loopback_env", "loopback_env_missing", "reserve_domain_id",
-           "set_loopback_env"]
+__all__ = [
+    'DOMAIN_ID_MAX',
+    'domain_id_for',
+    'loopback_env',
+    'loopback_env_missing',
+    'reserve_domain_id',
+    'set_loopback_env',
+]
 
 #: Largest ROS domain id that maps to valid UDP ports with the default port base.
 DOMAIN_ID_MAX = 101
@@ -42,6 +48,7 @@ def domain_id_for(key: int) -> int:
     -------
     int
         Domain id [-].
+
     """
     return _FIRST_FREE_DOMAIN + key % (DOMAIN_ID_MAX - _FIRST_FREE_DOMAIN + 1)
 
@@ -65,6 +72,7 @@ def reserve_domain_id(key: int | None = None) -> int:
     ------
     RuntimeError
         When every domain in [10, 101] is held.
+
     """
     start = domain_id_for(os.getpid() if key is None else key)
     span = DOMAIN_ID_MAX - _FIRST_FREE_DOMAIN + 1
@@ -72,7 +80,7 @@ def reserve_domain_id(key: int | None = None) -> int:
         domain_id = _FIRST_FREE_DOMAIN + (start - _FIRST_FREE_DOMAIN + k) % span
         if domain_id in _RESERVED:
             return domain_id
-        path = os.path.join(tempfile.gettempdir(), f"terrain_soil_ros_domain_{domain_id}.lock")
+        path = os.path.join(tempfile.gettempdir(), f'terrain_soil_ros_domain_{domain_id}.lock')
         fd = os.open(path, os.O_CREAT | os.O_RDWR, 0o666)
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -81,7 +89,7 @@ def reserve_domain_id(key: int | None = None) -> int:
             continue
         _RESERVED[domain_id] = fd
         return domain_id
-    raise RuntimeError(f"every ROS domain in [{_FIRST_FREE_DOMAIN}, {DOMAIN_ID_MAX}] is in use")
+    raise RuntimeError(f'every ROS domain in [{_FIRST_FREE_DOMAIN}, {DOMAIN_ID_MAX}] is in use')
 
 
 def loopback_env(domain_id: int, base: Mapping[str, str] | None = None) -> dict[str, str]:
@@ -106,24 +114,27 @@ def loopback_env(domain_id: int, base: Mapping[str, str] | None = None) -> dict[
     ------
     ValueError
         For a domain id outside 0 to 101.
+
     """
     if not 0 <= domain_id <= DOMAIN_ID_MAX:
-        raise ValueError(f"ROS domain id must be in [0, {DOMAIN_ID_MAX}], got {domain_id}")
+        raise ValueError(f'ROS domain id must be in [0, {DOMAIN_ID_MAX}], got {domain_id}')
     env = dict(os.environ if base is None else base)
     env.update(
-        FASTRTPS_DEFAULT_PROFILES_FILE=str((msg_config_dir() / "fastdds_loopback.xml").resolve()),
+        FASTRTPS_DEFAULT_PROFILES_FILE=str((msg_config_dir() / 'fastdds_loopback.xml').resolve()),
         ROS_DOMAIN_ID=str(domain_id),
-        RMW_IMPLEMENTATION="rmw_fastrtps_cpp",
-        ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+        RMW_IMPLEMENTATION='rmw_fastrtps_cpp',
+        ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
     )
     # A static-peers list from the caller's shell would re-open discovery beyond loopback.
-    env.pop("ROS_STATIC_PEERS", None)
+    env.pop('ROS_STATIC_PEERS', None)
     # ROS_LOCALHOST_ONLY is deprecated in Jazzy and conflicts with the discovery range.
-    env.pop("ROS_LOCALHOST_ONLY", None)
+    env.pop('ROS_LOCALHOST_ONLY', None)
     return env
 
 
-def set_loopback_env(domain_id: int, environ: MutableMapping[str, str] | None = None) -> dict[str, str]:
+def set_loopback_env(
+    domain_id: int, environ: MutableMapping[str, str] | None = None
+) -> dict[str, str]:
     """
     Put the loopback variables of :func:`loopback_env` into ``environ`` (default ``os.environ``).
 
@@ -131,7 +142,7 @@ def set_loopback_env(domain_id: int, environ: MutableMapping[str, str] | None = 
     """
     target = os.environ if environ is None else environ
     env = loopback_env(domain_id, base={})
-    for name in ("ROS_STATIC_PEERS", "ROS_LOCALHOST_ONLY"):
+    for name in ('ROS_STATIC_PEERS', 'ROS_LOCALHOST_ONLY'):
         target.pop(name, None)
     target.update(env)
     return env
@@ -145,5 +156,6 @@ def loopback_env_missing(environ: Mapping[str, str] | None = None) -> str:
     Fast DDS discovery goes out of every interface.
     """
     environ = os.environ if environ is None else environ
-    return ', '.join(k for k in ('FASTRTPS_DEFAULT_PROFILES_FILE', 'ROS_DOMAIN_ID')
-                     if k not in environ)
+    return ', '.join(
+        k for k in ('FASTRTPS_DEFAULT_PROFILES_FILE', 'ROS_DOMAIN_ID') if k not in environ
+    )

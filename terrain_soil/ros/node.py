@@ -16,16 +16,16 @@ Run it as ``ros2 run terrain_soil terrain_soil_node --ros-args --params-file
 
 from __future__ import annotations
 
+from pathlib import Path
 import sys
 import time
-from pathlib import Path
 from typing import Any
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
+import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -33,16 +33,15 @@ from rclpy.qos_overriding_options import QoSOverridingOptions
 from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import Trigger
-
 from terrain_soil.bridge.inputs import InputStatus, InputTracker, Rejection
 from terrain_soil.bridge.loop import LoopCore, TickStatus
 from terrain_soil.bridge.messages import layout_yaml, stamp_to_s
-from terrain_soil.bridge.topics import TopicConfig, TopicSpec, load_topic_config, msg_config_dir
+from terrain_soil.bridge.topics import load_topic_config, msg_config_dir, TopicConfig, TopicSpec
 from terrain_soil.core.grid import SoilStateError
 from terrain_soil.core.model import TerrainModel
 from terrain_soil.core.params import NODE_NAME, ParamError, TerrainParams, validate
+from terrain_soil.ros.diagnostics import diagnostic_array, diagnostic_statuses, LoopStats
 from terrain_soil.ros.message_types import MESSAGE_TYPES
-from terrain_soil.ros.diagnostics import LoopStats, diagnostic_array, diagnostic_statuses
 from terrain_soil.ros.parameters import declare_schema_parameters, schema_changes
 from terrain_soil.ros.qos import qos_profile
 
@@ -51,6 +50,7 @@ __all__ = ['TerrainSoilNode', 'main']
 # Repeated warnings of one kind are logged at most this often [s].
 _LOG_THROTTLE_S = 5.0
 _SOIL_STATE_FILE = 'soil_state_file'
+
 
 class TerrainSoilNode(Node):
     """
@@ -75,19 +75,20 @@ class TerrainSoilNode(Node):
     def __init__(self, *, topic_config: TopicConfig | None = None, **kwargs: Any) -> None:
         # The overrides are declared as given, so that their names and values can be
         # read with the public API; declare_schema_parameters redeclares them.
-        super().__init__(NODE_NAME, automatically_declare_parameters_from_overrides=True,
-                         **kwargs)
+        super().__init__(NODE_NAME, automatically_declare_parameters_from_overrides=True, **kwargs)
         self._values = declare_schema_parameters(self)
         self._config = topic_config or load_topic_config()
-        self._core = LoopCore(TerrainParams.from_mapping(self._values), self._config,
-                              MESSAGE_TYPES)
+        self._core = LoopCore(
+            TerrainParams.from_mapping(self._values), self._config, MESSAGE_TYPES
+        )
         self._stats = LoopStats(1.0 / self._values['update_rate_hz'])
         self._seen_counts: dict[str, int] = {}
         self._log_next_s: dict[str, float] = {}
 
         names = self._core.model.wheel_names
-        self._wrench_pubs = [self._publisher(WrenchStamped, self._config.wheel_wrench, wheel=w)
-                             for w in names]
+        self._wrench_pubs = [
+            self._publisher(WrenchStamped, self._config.wheel_wrench, wheel=w) for w in names
+        ]
         self._snapshot_pub = self._publisher(Float64MultiArray, self._config.wheel_snapshot)
         self._totals_pub = self._publisher(Float64MultiArray, self._config.vehicle_totals)
         self._layout_pub = self._publisher(String, self._config.layout)
@@ -112,8 +113,8 @@ class TerrainSoilNode(Node):
         # Latched (transient local): sent once, late subscribers still get it.
         self._layout_pub.publish(String(data=layout_yaml(names, self._config)))
         self.get_logger().info(
-            f"{len(names)} wheels at {self._values['update_rate_hz']:g} Hz, grid "
-            f"{self._values['grid.resolution_m']:g} m, topics from {msg_config_dir()}"
+            f'{len(names)} wheels at {self._values["update_rate_hz"]:g} Hz, grid '
+            f'{self._values["grid.resolution_m"]:g} m, topics from {msg_config_dir()}'
         )
 
     # --- set-up helpers ------------------------------------------------------------------
@@ -124,8 +125,12 @@ class TerrainSoilNode(Node):
     def _subscription(self, msg_type: Any, spec: TopicSpec, callback: Any) -> Any:
         """A subscription of one input; its QoS may be overridden by parameters."""
         return self.create_subscription(
-            msg_type, spec.topic, callback, qos_profile(spec.qos),
-            qos_overriding_options=QoSOverridingOptions.with_default_policies())
+            msg_type,
+            spec.topic,
+            callback,
+            qos_profile(spec.qos),
+            qos_overriding_options=QoSOverridingOptions.with_default_policies(),
+        )
 
     # --- properties for tests and tools --------------------------------------------------------
     @property
@@ -190,7 +195,9 @@ class TerrainSoilNode(Node):
 
     def _take(self, topic: str, status: InputStatus | Rejection) -> None:
         if status is InputStatus.CLOCK_RESET:
-            self.get_logger().warn(f'{topic}: input clock jumped back (simulator reset); soil reset')
+            self.get_logger().warn(
+                f'{topic}: input clock jumped back (simulator reset); soil reset'
+            )
         elif isinstance(status, Rejection):
             self._warn_throttled(status.kind, f'input rejected: {status.detail}')
 
@@ -210,7 +217,9 @@ class TerrainSoilNode(Node):
             return
         step_s = time.perf_counter() - started_s if tick.status is TickStatus.STEPPED else None
         if tick.status is TickStatus.CLOCK_RESET:
-            self.get_logger().warn('node clock jumped back (simulator reset); soil and inputs reset')
+            self.get_logger().warn(
+                'node clock jumped back (simulator reset); soil and inputs reset'
+            )
         else:
             self._publish(tick)
         if tick.error is not None:
@@ -231,26 +240,37 @@ class TerrainSoilNode(Node):
         now_s = self.get_clock().now().nanoseconds * 1e-9
         tracker = self._core.tracker
         counts = dict(tracker.counts)
-        new = {k: n - self._seen_counts.get(k, 0) for k, n in counts.items()
-               if n > self._seen_counts.get(k, 0)}
+        new = {
+            k: n - self._seen_counts.get(k, 0)
+            for k, n in counts.items()
+            if n > self._seen_counts.get(k, 0)
+        }
         self._seen_counts = counts
         statuses = diagnostic_statuses(
-            self._stats.take_window(now_s), self._stats, tracker, self._core.model,
+            self._stats.take_window(now_s),
+            self._stats,
+            tracker,
+            self._core.model,
             target_rate_hz=self._values['update_rate_hz'],
             input_age_s=tracker.input_age_s(now_s),
             stale_timeout_s=self._values['stale_input_timeout_s'],
-            new_rejections=new, pose_topic=self._config.pose.topic,
+            new_rejections=new,
+            pose_topic=self._config.pose.topic,
         )
         self._diagnostics_pub.publish(diagnostic_array(statuses, self.get_clock().now().to_msg()))
 
     # --- services --------------------------------------------------------------------------
-    def _on_reset_soil(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+    def _on_reset_soil(
+        self, request: Trigger.Request, response: Trigger.Response
+    ) -> Trigger.Response:
         self._core.model.reset()
         response.success = True
         response.message = 'soil reset to undisturbed, energies to zero'
         return response
 
-    def _on_save_soil(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+    def _on_save_soil(
+        self, request: Trigger.Request, response: Trigger.Response
+    ) -> Trigger.Response:
         path = self.soil_state_path()
         try:
             self._core.model.save_state(path)
@@ -262,7 +282,9 @@ class TerrainSoilNode(Node):
         response.message = f'soil state saved to {path}'
         return response
 
-    def _on_load_soil(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+    def _on_load_soil(
+        self, request: Trigger.Request, response: Trigger.Response
+    ) -> Trigger.Response:
         path = self.soil_state_path()
         try:
             self._core.model.load_state(path)

@@ -17,13 +17,22 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-
 from terrain_soil.core.params import (
-    NODE_NAME, SCHEMA, ParamError, ParamSpec, is_ros_builtin, validate,
+    is_ros_builtin,
+    NODE_NAME,
+    ParamError,
+    ParamSpec,
+    SCHEMA,
+    validate,
 )
 
-__all__ = ['SCHEMA_BY_NAME', 'declare_schema_parameters', 'parameter_descriptor', 'python_value',
-           'schema_changes']
+__all__ = [
+    'SCHEMA_BY_NAME',
+    'declare_schema_parameters',
+    'parameter_descriptor',
+    'python_value',
+    'schema_changes',
+]
 
 SCHEMA_BY_NAME = {spec.name: spec for spec in SCHEMA}
 
@@ -57,7 +66,9 @@ def parameter_descriptor(spec: ParamSpec) -> ParameterDescriptor:
 
     """
     descriptor = ParameterDescriptor(
-        name=spec.name, type=_ROS_TYPES[spec.type].value, description=spec.description,
+        name=spec.name,
+        type=_ROS_TYPES[spec.type].value,
+        description=spec.description,
         read_only=spec.structural,
     )
     constraints = []
@@ -66,7 +77,8 @@ def parameter_descriptor(spec: ParamSpec) -> ParameterDescriptor:
         high = sys.float_info.max if spec.max_value is None else spec.max_value
         if spec.type == 'integer':
             descriptor.integer_range = [
-                IntegerRange(from_value=int(low), to_value=int(high), step=1)]
+                IntegerRange(from_value=int(low), to_value=int(high), step=1)
+            ]
         else:
             descriptor.floating_point_range = [
                 FloatingPointRange(from_value=float(low), to_value=float(high), step=0.0)
@@ -86,8 +98,11 @@ def python_value(spec: ParamSpec, value: Any) -> Any:
 
 def schema_changes(parameters: list[Parameter]) -> dict[str, Any]:
     """The schema parameters among ``parameters``, as Python values (other names left out)."""
-    return {p.name: python_value(SCHEMA_BY_NAME[p.name], p.value)
-            for p in parameters if p.name in SCHEMA_BY_NAME}
+    return {
+        p.name: python_value(SCHEMA_BY_NAME[p.name], p.value)
+        for p in parameters
+        if p.name in SCHEMA_BY_NAME
+    }
 
 
 def _declare_error(spec: ParamSpec, value: Any, err: Exception) -> ParamError:
@@ -132,12 +147,17 @@ def declare_schema_parameters(node: Node) -> dict[str, Any]:
         inconsistent with the others; the message names it and the fix.
 
     """
-    given = {name: node.get_parameter(name).value
-             for name in node.list_parameters([], 0).names if not is_ros_builtin(name)}
+    given = {
+        name: node.get_parameter(name).value
+        for name in node.list_parameters([], 0).names
+        if not is_ros_builtin(name)
+    }
     unknown = sorted(n for n in given if n not in SCHEMA_BY_NAME)
     if unknown:
-        raise ParamError(f'unknown parameter {unknown[0]!r} for node {NODE_NAME} (known ones: '
-                         '`python -m terrain_soil.core.params --markdown`)')
+        raise ParamError(
+            f'unknown parameter {unknown[0]!r} for node {NODE_NAME} (known ones: '
+            '`python -m terrain_soil.core.params --markdown`)'
+        )
     for spec in SCHEMA:
         if spec.name in given:
             # Declared from the overrides without a descriptor: declared again with it below.
@@ -146,5 +166,6 @@ def declare_schema_parameters(node: Node) -> dict[str, Any]:
             node.declare_parameter(spec.name, spec.default, parameter_descriptor(spec))
         except (InvalidParameterTypeException, InvalidParameterValueException) as err:
             raise _declare_error(spec, given.get(spec.name), err) from err
-    return validate({spec.name: python_value(spec, node.get_parameter(spec.name).value)
-                     for spec in SCHEMA})
+    return validate(
+        {spec.name: python_value(spec, node.get_parameter(spec.name).value) for spec in SCHEMA}
+    )

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-
 from terrain_soil.bridge.topics import QosSpec
 
 __all__ = ['qos_profile']

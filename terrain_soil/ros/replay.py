@@ -16,12 +16,12 @@ set before it is imported.
 
 from __future__ import annotations
 
-import importlib
-import threading
-import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+import importlib
 from pathlib import Path
+import threading
+import time
 from typing import Any
 
 import rclpy
@@ -29,23 +29,34 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
-
 from terrain_soil.bag.errors import BagEvalError
 from terrain_soil.bag.reader import bag_topics, iter_messages, select_topics
 from terrain_soil.bag.writer import OutputBagWriter
 from terrain_soil.bridge.topics import load_topic_config
-from terrain_soil.ros.env import loopback_env_missing
 from terrain_soil.core.params import TerrainParams
+from terrain_soil.ros.env import loopback_env_missing
 
-__all__ = ["OutputRecorder", "ReplayError", "SimTimeSidecar", "message_class", "replay_bag",
-           "wait_for_subscribers"]
+__all__ = [
+    'OutputRecorder',
+    'ReplayError',
+    'SimTimeSidecar',
+    'message_class',
+    'replay_bag',
+    'wait_for_subscribers',
+]
 
-_RELIABLE_DEEP = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST,
-                            reliability=ReliabilityPolicy.RELIABLE,
-                            durability=DurabilityPolicy.VOLATILE)
-_LATCHED = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
-                      reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+_RELIABLE_DEEP = QoSProfile(
+    depth=1000,
+    history=HistoryPolicy.KEEP_LAST,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+_LATCHED = QoSProfile(
+    depth=1,
+    history=HistoryPolicy.KEEP_LAST,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
 
 
 class ReplayError(RuntimeError):
@@ -63,6 +74,7 @@ class SimTimeSidecar:
     ----------
     name : str
         Node name.
+
     """
 
     def __init__(self, name: str) -> None:
@@ -70,8 +82,11 @@ class SimTimeSidecar:
 
         self.context = rclpy.Context()
         rclpy.init(context=self.context)
-        self.node = rclpy.create_node(name, context=self.context, parameter_overrides=[
-            Parameter("use_sim_time", Parameter.Type.BOOL, True)])
+        self.node = rclpy.create_node(
+            name,
+            context=self.context,
+            parameter_overrides=[Parameter('use_sim_time', Parameter.Type.BOOL, True)],
+        )
         self._executor = SingleThreadedExecutor(context=self.context)
         self._executor.add_node(self.node)
         self._thread = threading.Thread(target=self._executor.spin, daemon=True)
@@ -113,12 +128,13 @@ def message_class(msgtype: str) -> type:
     ------
     ReplayError
         When the Python package of the type is not installed.
+
     """
-    package, _, name = msgtype.rpartition("/")
+    package, _, name = msgtype.rpartition('/')
     try:
-        return getattr(importlib.import_module(package.replace("/", ".")), name)
+        return getattr(importlib.import_module(package.replace('/', '.')), name)
     except (ImportError, AttributeError) as err:
-        raise ReplayError(f"message type {msgtype} is not installed for rclpy") from err
+        raise ReplayError(f'message type {msgtype} is not installed for rclpy') from err
 
 
 def wait_for_subscribers(publishers: Sequence[Any], timeout_s: float) -> None:
@@ -129,6 +145,7 @@ def wait_for_subscribers(publishers: Sequence[Any], timeout_s: float) -> None:
     ------
     ReplayError
         Naming the topics nobody subscribed to.
+
     """
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
@@ -136,11 +153,19 @@ def wait_for_subscribers(publishers: Sequence[Any], timeout_s: float) -> None:
             return
         time.sleep(0.05)
     missing = [p.topic_name for p in publishers if p.get_subscription_count() == 0]
-    raise ReplayError(f"no subscriber on {', '.join(missing)} after {timeout_s:g} s")
+    raise ReplayError(f'no subscriber on {", ".join(missing)} after {timeout_s:g} s')
 
 
-def replay_bag(node: Node, bag: str | Path, topics: Sequence[str], *, rate_factor: float = 1.0,
-               clock_rate_hz: float = 200.0, wait_s: float = 20.0, preroll_s: float = 1.0) -> int:
+def replay_bag(
+    node: Node,
+    bag: str | Path,
+    topics: Sequence[str],
+    *,
+    rate_factor: float = 1.0,
+    clock_rate_hz: float = 200.0,
+    wait_s: float = 20.0,
+    preroll_s: float = 1.0,
+) -> int:
     """
     Publish a bag's messages on ``topics`` and ``/clock`` at the recorded pace.
 
@@ -166,15 +191,18 @@ def replay_bag(node: Node, bag: str | Path, topics: Sequence[str], *, rate_facto
     -------
     int
         Number of messages published (without ``/clock``).
+
     """
     events = list(iter_messages(bag, topics))
     if not events:
-        raise ReplayError(f"{bag} has no messages on {', '.join(topics)}")
+        raise ReplayError(f'{bag} has no messages on {", ".join(topics)}')
     publishers = {}
     for topic, msgtype, _, _ in events:
         if topic not in publishers:
-            publishers[topic] = node.create_publisher(message_class(msgtype), topic, _RELIABLE_DEEP)
-    clock_pub = node.create_publisher(Clock, "/clock", _RELIABLE_DEEP)
+            publishers[topic] = node.create_publisher(
+                message_class(msgtype), topic, _RELIABLE_DEEP
+            )
+    clock_pub = node.create_publisher(Clock, '/clock', _RELIABLE_DEEP)
     wait_for_subscribers([*publishers.values(), clock_pub], wait_s)
     start_ns, end_ns = events[0][2], events[-1][2]
     clock_step_ns = int(round(1e9 / clock_rate_hz))
@@ -228,6 +256,7 @@ class OutputRecorder:
     record_poses : bool, default False
         Also keep the vehicle's odometry positions in :attr:`poses`
         (``(stamp_ns, x_m, y_m)``), e.g. for the rut map's path.
+
     """
 
     node: Node
@@ -248,18 +277,31 @@ class OutputRecorder:
         for topic, msgtype in self.topics.items():
             self.messages[topic] = []
             qos = _LATCHED if topic == cfg.layout.topic else _RELIABLE_DEEP
-            self.node.create_subscription(message_class(msgtype), topic,
-                                          lambda raw, topic=topic: self._on_message(topic, raw),
-                                          qos, raw=True)
+            self.node.create_subscription(
+                message_class(msgtype),
+                topic,
+                lambda raw, topic=topic: self._on_message(topic, raw),
+                qos,
+                raw=True,
+            )
         if self.record_poses:
-            self.node.create_subscription(message_class(cfg.odometry.type), cfg.odometry.topic,
-                                          self._on_odometry, _RELIABLE_DEEP)
+            self.node.create_subscription(
+                message_class(cfg.odometry.type),
+                cfg.odometry.topic,
+                self._on_odometry,
+                _RELIABLE_DEEP,
+            )
 
     def _on_odometry(self, msg: Any) -> None:
         stamp = msg.header.stamp
         with self._lock:
-            self.poses.append((stamp.sec * 1_000_000_000 + stamp.nanosec,
-                               msg.pose.pose.position.x, msg.pose.pose.position.y))
+            self.poses.append(
+                (
+                    stamp.sec * 1_000_000_000 + stamp.nanosec,
+                    msg.pose.pose.position.x,
+                    msg.pose.pose.position.y,
+                )
+            )
 
     def _on_message(self, topic: str, raw: bytes) -> None:
         with self._lock:
@@ -276,8 +318,10 @@ class OutputRecorder:
         try:
             with self._lock:
                 # Stable by time only: messages of one stamp keep their arrival order.
-                items = sorted(((t, topic, raw) for topic, msgs in self.messages.items()
-                                for t, raw in msgs), key=lambda item: item[0])
+                items = sorted(
+                    ((t, topic, raw) for topic, msgs in self.messages.items() for t, raw in msgs),
+                    key=lambda item: item[0],
+                )
             for t_ns, topic, raw in items:
                 writer.write_raw(topic, t_ns, raw)
             writer.close()
@@ -292,20 +336,28 @@ def build_parser() -> Any:
     import argparse
 
     p = argparse.ArgumentParser(
-        prog="python -m terrain_soil.ros.replay",
+        prog='python -m terrain_soil.ros.replay',
         description="Replay a bag's input topics with /clock into a running terrain_soil node "
-                    "(use_sim_time) and record its outputs into an output bag.")
-    p.add_argument("bag", type=Path, help="rosbag2 folder with the inputs")
-    p.add_argument("--params", type=Path, required=True, help="the node's parameters file")
-    p.add_argument("--record", type=Path, required=True, help="output bag folder to write")
-    p.add_argument("--rate-factor", type=float, default=1.0, help="bag seconds per wall second [-]")
-    p.add_argument("--joint-topic", default=None, help="JointState topic of the bag")
-    p.add_argument("--odom-topic", default=None, help="Odometry topic of the bag")
-    p.add_argument("--pose-topic", default=None, help="PoseStamped topic of the bag")
-    p.add_argument("--wait-s", type=float, default=30.0,
-                   help="wall time to wait for the node to come up [s]")
-    p.add_argument("--settle-s", type=float, default=1.0,
-                   help="wall time to keep recording after the last message [s]")
+        '(use_sim_time) and record its outputs into an output bag.',
+    )
+    p.add_argument('bag', type=Path, help='rosbag2 folder with the inputs')
+    p.add_argument('--params', type=Path, required=True, help="the node's parameters file")
+    p.add_argument('--record', type=Path, required=True, help='output bag folder to write')
+    p.add_argument(
+        '--rate-factor', type=float, default=1.0, help='bag seconds per wall second [-]'
+    )
+    p.add_argument('--joint-topic', default=None, help='JointState topic of the bag')
+    p.add_argument('--odom-topic', default=None, help='Odometry topic of the bag')
+    p.add_argument('--pose-topic', default=None, help='PoseStamped topic of the bag')
+    p.add_argument(
+        '--wait-s', type=float, default=30.0, help='wall time to wait for the node to come up [s]'
+    )
+    p.add_argument(
+        '--settle-s',
+        type=float,
+        default=1.0,
+        help='wall time to keep recording after the last message [s]',
+    )
     return p
 
 
@@ -316,40 +368,50 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     missing = loopback_env_missing()
     if missing:
-        print(f"replay: error: {missing} not set; set the loopback DDS environment first "
-              "(terrain_soil.ros.env)", file=sys.stderr)
+        print(
+            f'replay: error: {missing} not set; set the loopback DDS environment first '
+            '(terrain_soil.ros.env)',
+            file=sys.stderr,
+        )
         return 2
     try:
         params = TerrainParams.from_yaml(args.params)
-        selection = select_topics(bag_topics(args.bag), joint_topic=args.joint_topic,
-                                           odom_topic=args.odom_topic, pose_topic=args.pose_topic)
+        selection = select_topics(
+            bag_topics(args.bag),
+            joint_topic=args.joint_topic,
+            odom_topic=args.odom_topic,
+            pose_topic=args.pose_topic,
+        )
     except (BagEvalError, ValueError) as err:
-        print(f"replay: error: {err}", file=sys.stderr)
+        print(f'replay: error: {err}', file=sys.stderr)
         return 2
     topics = [t for t in (selection.joint_topic, selection.odom_topic, selection.pose_topic) if t]
-    sidecar = SimTimeSidecar("terrain_soil_replay")
+    sidecar = SimTimeSidecar('terrain_soil_replay')
     try:
         recorder = OutputRecorder(sidecar.node, params)
         sidecar.start()
         snapshot_topic = load_topic_config().wheel_snapshot.topic
         if not sidecar.wait_for_publisher(snapshot_topic, args.wait_s):
-            raise ReplayError(f"no node publishes {snapshot_topic} after {args.wait_s:g} s")
-        sent = replay_bag(sidecar.node, args.bag, topics, rate_factor=args.rate_factor,
-                          wait_s=args.wait_s)
+            raise ReplayError(f'no node publishes {snapshot_topic} after {args.wait_s:g} s')
+        sent = replay_bag(
+            sidecar.node, args.bag, topics, rate_factor=args.rate_factor, wait_s=args.wait_s
+        )
         time.sleep(args.settle_s)
         sidecar.stop_spinning()
         recorder.write_bag(args.record)
     except ReplayError as err:
-        print(f"replay: error: {err}", file=sys.stderr)
+        print(f'replay: error: {err}', file=sys.stderr)
         return 2
     finally:
         sidecar.close()
-    print(f"replayed {sent} messages of {args.bag}; recorded "
-          f"{recorder.count(snapshot_topic)} snapshots into {args.record}")
+    print(
+        f'replayed {sent} messages of {args.bag}; recorded '
+        f'{recorder.count(snapshot_topic)} snapshots into {args.record}'
+    )
     return 0
 
 
-if __name__ == "__main__":
+if __name__ == '__main__':
     import sys
 
     sys.exit(main())
