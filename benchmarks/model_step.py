@@ -81,7 +81,8 @@ def direct_summation(pairs, width_m: float, spacing_m: float) -> tuple[np.ndarra
             gx, gy = (a.ravel() for a in np.meshgrid(px, py))
             load = pressure[w] * length[w] * width_m / (nx * ny)
             for lo in range(0, len(members), 64):
-                idx = members[lo : lo + 64]
+                hi = lo + 64
+                idx = members[lo:hi]
                 r = np.hypot(
                     xi[w, idx].astype(float)[:, None] - gx[None, :],
                     eta[w, idx].astype(float)[:, None] - gy[None, :],
@@ -91,7 +92,11 @@ def direct_summation(pairs, width_m: float, spacing_m: float) -> tuple[np.ndarra
 
 
 def closed_form(pairs, width_m: float, repeats: int = 20) -> tuple[np.ndarray, float]:
-    """The grid's closed-form patch stress (normal load only) on the same elements; (stress, s)."""
+    """
+    Time the grid's closed-form patch stress (normal load only) on the same elements.
+
+    Returns the stresses and the mean time of one evaluation [s].
+    """
     xi, eta, depth, pressure, length, _sigma, valid = pairs
     f32 = np.float32
     start = time.perf_counter()

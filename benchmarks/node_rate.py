@@ -1,4 +1,4 @@
-"""
+r"""
 Benchmark of the terrain_soil node loop across processes.
 
 Starts the node (its console script) as a separate process at each update rate
@@ -17,7 +17,7 @@ Three configurations separate the loop's own cost from the model's:
 and ``grid 0.05 m`` (the default grid). Usage::
 
     .venv/bin/python benchmarks/node_rate.py                      # all, 100/500/1000 Hz
-    .venv/bin/python benchmarks/node_rate.py --rates 500 --duration-s 10 \\
+    .venv/bin/python benchmarks/node_rate.py --rates 500 --duration-s 10 \
         --configs "grid 0.1 m" --params model.cerruti:=false
 
 All DDS traffic stays on loopback, in a domain of this process (terrain_soil.ros.env).
@@ -35,22 +35,19 @@ import subprocess
 import sys
 import time
 
-from terrain_soil.ros.env import reserve_domain_id, set_loopback_env
-
-# Before rclpy loads: the RMW reads these when the context starts.
-set_loopback_env(reserve_domain_id())
-
-from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
-from nav_msgs.msg import Odometry  # noqa: E402
-import numpy as np  # noqa: E402
-import rclpy  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
-from rclpy.qos import qos_profile_sensor_data, QoSProfile, ReliabilityPolicy  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
-from std_msgs.msg import Float64MultiArray  # noqa: E402
+# First: sets the loopback DDS environment, which the RMW reads when rclpy starts.
+from bench_loopback import ROS_DOMAIN_ID
+from diagnostic_msgs.msg import DiagnosticArray
+from nav_msgs.msg import Odometry
+import numpy as np
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import qos_profile_sensor_data, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
 from terrain_soil.bridge.topics import load_topic_config
-from terrain_soil.core.params import TerrainParams  # noqa: E402
-from terrain_soil.core.results import WHEEL_FIELDS  # noqa: E402
+from terrain_soil.core.params import TerrainParams
+from terrain_soil.core.results import WHEEL_FIELDS
 
 REPO = Path(__file__).resolve().parents[1]
 NODE_EXECUTABLE = Path(sys.executable).parent / 'terrain_soil_node'
@@ -270,7 +267,7 @@ def run_one(
 
 
 def table(runs: Sequence[Run]) -> str:
-    """The runs as a markdown table."""
+    """Format the runs as a markdown table."""
     head = (
         '| config | target Hz | node Hz | received Hz | p50 period ms | p99 period ms | '
         'p99 period error ms | latency p50 ms | latency p99 ms | CPU % core | step ms | '
@@ -283,10 +280,10 @@ def table(runs: Sequence[Run]) -> str:
 
     for r in runs:
         lines.append(
-            f'| {r.config} | {r.rate_hz:g} | {f(r.node_rate_hz, 1)} | {f(r.received_rate_hz, 1)} | '
-            f'{f(r.period_p50_ms)} | {f(r.period_p99_ms)} | {f(r.period_error_p99_ms)} | '
-            f'{f(r.latency_p50_ms)} | {f(r.latency_p99_ms)} | {f(r.cpu_pct, 0)} | {f(r.step_ms)} | '
-            f'{f(r.work_ms)} | {r.overruns} |'
+            f'| {r.config} | {r.rate_hz:g} | {f(r.node_rate_hz, 1)} | '
+            f'{f(r.received_rate_hz, 1)} | {f(r.period_p50_ms)} | {f(r.period_p99_ms)} | '
+            f'{f(r.period_error_p99_ms)} | {f(r.latency_p50_ms)} | {f(r.latency_p99_ms)} | '
+            f'{f(r.cpu_pct, 0)} | {f(r.step_ms)} | {f(r.work_ms)} | {r.overruns} |'
         )
     return '\n'.join(lines)
 
@@ -302,6 +299,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         '--params', nargs='*', default=[], help='extra node parameters NAME:=VALUE for every run'
     )
     args = parser.parse_args(argv)
+    print(f'ROS domain {ROS_DOMAIN_ID}, loopback only', file=sys.stderr, flush=True)
     runs = []
     for config in args.configs:
         for rate in args.rates:

@@ -2,7 +2,7 @@
 Launch the terrain_soil node with the Stryker-on-CL parameters.
 
     ros2 launch terrain_soil terrain_soil.launch.py
-    ros2 launch terrain_soil terrain_soil.launch.py params_file:=/path/to/my.yaml use_sim_time:=true
+    ros2 launch terrain_soil terrain_soil.launch.py params_file:=/path/my.yaml use_sim_time:=true
 
 ``params_file`` defaults to ``<share>/terrain_soil/config/stryker_cl.yaml``; set
 ``use_sim_time:=true`` when a simulator or ``ros2 bag play --clock`` publishes /clock.
@@ -17,7 +17,7 @@ from launch_ros.substitutions import FindPackageShare
 
 
 def generate_launch_description() -> LaunchDescription:
-    """The terrain_soil node, its parameters file and use_sim_time as launch arguments."""
+    """Describe the terrain_soil node, with its parameters file and use_sim_time as arguments."""
     default_params = PathJoinSubstitution(
         [FindPackageShare('terrain_soil'), 'config', 'stryker_cl.yaml']
     )

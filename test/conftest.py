@@ -35,20 +35,20 @@ def pytest_configure(config: pytest.Config) -> None:
 
 @pytest.fixture(scope='session')
 def ros_domain_id() -> int:
-    """The ROS domain id of this test process [-]."""
+    """Return the ROS domain id of this test process [-]."""
     return ROS_DOMAIN_ID
 
 
 @pytest.fixture
 def ros_env() -> dict[str, str]:
-    """The environment for a ROS subprocess of a test: loopback, this process's domain."""
+    """Return the environment for a ROS subprocess of a test: loopback, this process's domain."""
     return dict(os.environ)
 
 
 @pytest.fixture
 def ros_context() -> Iterator[Any]:
     """
-    A fresh rclpy context for one test, shut down afterwards.
+    Yield a fresh rclpy context for one test, shut down afterwards.
 
     Tests that need command-line ROS arguments create their own context instead.
     """
@@ -65,7 +65,7 @@ def ros_context() -> Iterator[Any]:
 
 @pytest.fixture(scope='module')
 def coarse_params_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A parameters file of the Stryker on a 0.1 m grid (coarse, for fast tool tests)."""
+    """Write a parameters file of the Stryker on a 0.1 m grid (coarse, for fast tool tests)."""
     values = default_values()
     values['grid.resolution_m'] = 0.1
     path = tmp_path_factory.mktemp('params') / 'coarse.yaml'
@@ -75,5 +75,5 @@ def coarse_params_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 @pytest.fixture(scope='module')
 def coarse_params(coarse_params_file: Path) -> TerrainParams:
-    """The parameters of :func:`coarse_params_file`."""
+    """Load the parameters of :func:`coarse_params_file`."""
     return TerrainParams.from_yaml(coarse_params_file)

@@ -159,7 +159,7 @@ class OutputCollector:
 
 
 def call_service(executor: Executor, client: Any, request: Any, timeout_s: float = 10.0) -> Any:
-    """Call a service through ``client`` and spin until the response (or fail after the timeout)."""
+    """Call a service through ``client``; spin until the response (or fail after the timeout)."""
     assert client.wait_for_service(timeout_sec=timeout_s), (
         f'service {client.srv_name} not available'
     )
@@ -181,7 +181,11 @@ def trigger(executor: Executor, tester: Node, service: str) -> Any:
 
 @dataclass
 class RosProcess:
-    """A ROS process of a test; its output goes to temporary files (an unread pipe could block it)."""
+    """
+    A ROS process of a test.
+
+    Its output goes to temporary files (an unread pipe could block it).
+    """
 
     popen: subprocess.Popen[str]
     stdout_file: IO[str]
@@ -189,11 +193,11 @@ class RosProcess:
 
     @property
     def alive(self) -> bool:
-        """True while the process runs."""
+        """Return True while the process runs."""
         return self.popen.poll() is None
 
     def output(self) -> tuple[str, str]:
-        """What the process has written so far (stdout, stderr)."""
+        """Return what the process has written so far (stdout, stderr)."""
         texts = []
         for stream in (self.stdout_file, self.stderr_file):
             stream.seek(0)
@@ -235,7 +239,7 @@ def start_process(args: Sequence[str], env: Mapping[str, str]) -> RosProcess:
 
 
 def fresh_context(args: Sequence[str] | None = None) -> Any:
-    """An initialised rclpy context with optional command-line arguments."""
+    """Initialise an rclpy context with optional command-line arguments and return it."""
     from rclpy.context import Context
 
     context = Context()
@@ -289,11 +293,11 @@ class Vehicle:
         self.last_stamp_s = 0.0
 
     def now_s(self) -> float:
-        """The test node's clock [s]."""
+        """Return the test node's clock [s]."""
         return self.node.get_clock().now().nanoseconds * 1e-9
 
     def matched(self) -> bool:
-        """True once the node under test subscribes to the inputs."""
+        """Return True once the node under test subscribes to the inputs."""
         return self.joints.get_subscription_count() > 0 and self.odom.get_subscription_count() > 0
 
     def publish(self, stamp_s: float | None = None, *, twist_only: bool = False) -> None:

@@ -68,7 +68,7 @@ class CircleDrive:
         return self.speed_m_s / self.radius_m
 
     def pose(self, t_s: float) -> tuple[float, float, float]:
-        """Base pose (x [m], y [m], yaw [rad]) in the world frame at ``t_s``."""
+        """Return the base pose at ``t_s`` in the world frame: x [m], y [m], yaw [rad]."""
         turned = self.yaw_rate_rad_s * t_s
         forward = self.radius_m * math.sin(turned)
         left = self.radius_m * (1.0 - math.cos(turned))
@@ -90,7 +90,7 @@ class CircleDrive:
         )
 
     def wheel_states(self, params: TerrainParams, t_s: float) -> WheelStates:
-        """The model's wheel states at ``t_s``."""
+        """Return the model's wheel states at ``t_s``."""
         x_m, y_m, yaw_rad = self.pose(t_s)
         return wheel_states_from_vehicle(
             params,
@@ -107,7 +107,7 @@ class CircleDrive:
 def reference_run(
     params: TerrainParams, drive: CircleDrive, duration_s: float, dt_s: float = 0.01
 ) -> list[StepResult]:
-    """The terrain model stepped directly on the drive's inputs, every ``dt_s`` for ``duration_s``."""
+    """Step the terrain model directly on the drive's inputs, every ``dt_s`` for ``duration_s``."""
     model = TerrainModel(params)
     steps = int(round(duration_s / dt_s))
     return [model.step(dt_s, drive.wheel_states(params, (k + 1) * dt_s)) for k in range(steps)]
@@ -121,7 +121,7 @@ def joint_state_msg(
     *,
     extra_joints: Sequence[str] = (),
 ) -> JointState:
-    """A JointState with the spin joints of ``params`` (plus zero-valued ``extra_joints``)."""
+    """Build a JointState of the spin joints of ``params`` plus zero-valued ``extra_joints``."""
     names = list(params['vehicle.spin_joint_names']) + list(extra_joints)
     velocity = np.concatenate((np.asarray(spin_rad_s, dtype=float), np.zeros(len(extra_joints))))
     return input_messages.joint_state_msg(
@@ -136,7 +136,7 @@ def odometry_msg(
     *,
     frame_id: str = 'odom',
 ) -> Odometry:
-    """An Odometry with a planar pose (None: all-zero pose, twist-only) and body twist."""
+    """Build an Odometry with a planar pose (None: all-zero pose, twist-only) and body twist."""
     return input_messages.odometry_msg(MESSAGE_TYPES, stamp_s, pose, twist, frame_id=frame_id)
 
 

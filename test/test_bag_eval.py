@@ -1,4 +1,8 @@
-"""Tests of terrain-soil-eval on bags written here (both storages, messy cases) and the real recording."""
+"""
+Tests of terrain-soil-eval on bags written here and on the real recording.
+
+The bags written here cover both storages and messy cases.
+"""
 
 from __future__ import annotations
 
@@ -91,7 +95,7 @@ def _refused(
 def clean(
     tmp_path_factory: pytest.TempPathFactory, params: TerrainParams, params_file: Path
 ) -> dict:
-    """The clean MCAP bag and its evaluation (with plots)."""
+    """Write the clean MCAP bag and evaluate it (with plots)."""
     tmp = tmp_path_factory.mktemp('clean')
     bag = _write(tmp, 'bag', params)
     result = evaluate_bag(bag, params, tmp / 'out')
@@ -245,7 +249,7 @@ def test_rate_flag(tmp_path: Path, clean: dict, params_file: Path, capsys) -> No
 
 # --- the output writer ---------------------------------------------------------------------------
 def _write_clean_outputs(writer, clean: dict, params: TerrainParams) -> None:
-    """The clean run's steps (wrenches every other step, staggered) and a map, into ``writer``."""
+    """Write the clean run's steps (wrenches every other step, staggered) and a map."""
     arrays = clean['result'].log.arrays()
     n = len(params.wheel_names)
     writer.write_layout(0)

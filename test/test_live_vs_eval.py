@@ -1,5 +1,7 @@
 """
-The same result live: a bag replayed with /clock into the running node gives the evaluator's results.
+The same result live.
+
+A bag replayed with /clock into the running node gives the evaluator's results.
 
 The node runs as a subprocess with ``use_sim_time`` and the loopback DDS environment;
 ``python -m terrain_soil.ros.replay`` publishes the bag's JointState, Odometry and /clock and

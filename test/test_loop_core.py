@@ -127,7 +127,7 @@ def test_node_and_evaluator_send_the_same_messages_tick_for_tick(tmp_path: Path)
                 (
                     t_ns,
                     topics.joint_states.topic,
-                    topics.joint_states.type,
+                    topics.joint_states.msg_type,
                     joint_state_msg(
                         bag_types,
                         t_s,
@@ -139,7 +139,7 @@ def test_node_and_evaluator_send_the_same_messages_tick_for_tick(tmp_path: Path)
                 (
                     t_ns,
                     topics.odometry.topic,
-                    topics.odometry.type,
+                    topics.odometry.msg_type,
                     odometry_msg(
                         bag_types,
                         t_s,

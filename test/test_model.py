@@ -386,6 +386,8 @@ def test_froehlich_concentration_factor_sinks_deeper():
 # --- the compiled bookkeeping ------------------------------------------------------------------
 def test_stencil_holds_every_cell_in_reach():
     """
+    Check that the stencil holds every cell in reach.
+
     Any patch centre in the centre cell and any heading in the bin: every cell whose centre
     lies within reach_depth_ratio x depth of the patch rectangle is in the stencil.
     """
@@ -431,6 +433,8 @@ def test_stencil_holds_every_cell_in_reach():
 
 def test_stencil_elements_are_distinct_and_shared_where_stencils_overlap():
     """
+    Check that stencil elements are distinct, and shared where stencils overlap.
+
     Entries of one (layer, anchor cell) get one element, different ones different elements,
     also across tiles and where two wheels' stencils overlap.
     """

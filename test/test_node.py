@@ -67,7 +67,7 @@ class Harness:
     vehicle: Vehicle
     out: Outputs
 
-    def set(self, **values: Any) -> list[Any]:
+    def set_parameters(self, **values: Any) -> list[Any]:
         """Set parameters of the node by name (dots as '__')."""
         return self.node.set_parameters(
             [Parameter(k.replace('__', '.'), value=v) for k, v in values.items()]
@@ -101,7 +101,7 @@ def running(
     pose_topic: str = '',
     pose_offset_xy: tuple[float, float] = (0.0, 0.0),
 ) -> Iterator[Harness]:
-    """The node with ``FAST`` plus ``overrides`` in a context of its own, and a test node."""
+    """Run the node with ``FAST`` plus ``overrides`` in a context of its own, and a test node."""
     context = fresh_context(args)
     values = {**FAST, **(overrides or {})}
     node = tester = executor = None
@@ -144,12 +144,12 @@ def test_every_schema_parameter_is_declared_with_its_descriptor() -> None:
             assert d.read_only == spec.structural
             structural_text = 'structural: read-only, restart to change'
             assert (structural_text in d.additional_constraints) == spec.structural
-            if spec.type in ('double', 'double_array') and spec.min_value is not None:
+            if spec.value_type in ('double', 'double_array') and spec.min_value is not None:
                 assert (
                     d.floating_point_range[0].from_value,
                     d.floating_point_range[0].to_value,
                 ) == (spec.min_value, spec.max_value)
-            if spec.type == 'integer':
+            if spec.value_type == 'integer':
                 assert (d.integer_range[0].from_value, d.integer_range[0].to_value) == (
                     spec.min_value,
                     spec.max_value,
@@ -215,7 +215,7 @@ def test_accepted_set_takes_effect_on_the_next_tick_and_keeps_the_ruts() -> None
         spin_for(h.executor, 0.3)
         ruts = h.node.model.grid.columns()['rut_depth_m'].copy()
         assert ruts.max() > 1e-4
-        result = h.set(soil__cohesion_kpa=5.0, soil__friction_angle_deg=20.0)
+        result = h.set_parameters(soil__cohesion_kpa=5.0, soil__friction_angle_deg=20.0)
         assert all(r.successful for r in result)
         assert h.node.get_parameter('soil.cohesion_kpa').value == 5.0
         assert h.node.model.params['soil.cohesion_kpa'] == DEFAULTS['soil.cohesion_kpa']
@@ -377,7 +377,8 @@ def _bad_absurd_speed(params: TerrainParams, stamp_s: float) -> list[Any]:
 
 def _bad_unknown_wheels(params: TerrainParams, stamp_s: float) -> list[Any]:
     msg = joint_state_msg(params, [], stamp_s, extra_joints=['turret_joint', 'wheel_9x_joint'])
-    msg.name = msg.name[len(params.wheel_names) :]
+    n_wheels = len(params.wheel_names)
+    msg.name = msg.name[n_wheels:]
     msg.velocity = [0.0, 0.0]
     return [msg]
 

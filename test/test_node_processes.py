@@ -77,7 +77,7 @@ class Remote:
         return trigger(self.executor, self.tester, service)
 
     def set_parameters(self, **values: Any) -> list[Any]:
-        """Set parameters through /terrain_soil/set_parameters (dots in names as '__')."""
+        """Set parameters through the node's set_parameters service (dots in names as '__')."""
         client = self.tester.create_client(SetParameters, '/terrain_soil/set_parameters')
         request = SetParameters.Request(
             parameters=[
@@ -121,13 +121,13 @@ class Remote:
         )
 
     def assert_alive(self) -> None:
-        """The node process still runs."""
+        """Assert that the node process still runs."""
         assert self.process.alive, f'node exited: {self.process.output()[1][-2000:]}'
 
 
 @pytest.fixture(scope='module')
 def remote() -> Iterator[Remote]:
-    """The node as a separate process and a test node in this process."""
+    """Start the node as a separate process and a test node in this process."""
     process = start_process(NODE_ARGS, os.environ)
     context = fresh_context()
     tester = rclpy.create_node('process_tester', context=context)
@@ -151,7 +151,7 @@ def remote() -> Iterator[Remote]:
 
 
 def _drive_in_another_process(duration_s: float) -> RosProcess:
-    """The scripted Stryker on its 30 m circle, as a process of its own."""
+    """Start the scripted Stryker on its 30 m circle, as a process of its own."""
     return start_process(
         [
             sys.executable,
@@ -201,7 +201,7 @@ def test_invalid_params_file_exits_2_with_one_line(tmp_path: Path, text: str, na
     assert name in lines[0] and 'FATAL' in lines[0]
 
 
-# --- the circle drive against the model ------------------------------------------------------------
+# --- the circle drive against the model ----------------------------------------------------------
 def test_circle_drive_matches_the_model_run_directly(remote: Remote) -> None:
     assert remote.trigger('reset_soil').success
     spin_for(remote.executor, 0.2)
@@ -232,7 +232,7 @@ def test_circle_drive_matches_the_model_run_directly(remote: Remote) -> None:
         assert msgs and {m.header.frame_id for m in msgs} == {wheel}
 
 
-# --- parameters from another process --------------------------------------------------------------
+# --- parameters from another process -------------------------------------------------------------
 def test_parameters_set_from_another_process(remote: Remote) -> None:
     # Fresh soil: the drive starts where the previous one did, and its old ruts would
     # change the forces between the windows compared below.
@@ -297,7 +297,7 @@ def test_parameters_set_from_another_process(remote: Remote) -> None:
     remote.assert_alive()
 
 
-# --- bad inputs from another process --------------------------------------------------------------
+# --- bad inputs from another process -------------------------------------------------------------
 def test_bad_inputs_from_another_process(remote: Remote) -> None:
     params = TerrainParams.from_mapping()
     vehicle = Vehicle(remote.tester, params)
@@ -344,7 +344,7 @@ def _unknown_wheels(params: TerrainParams, stamp_s: float) -> Any:
     return msg
 
 
-# --- services from another process ------------------------------------------------------------------
+# --- services from another process ---------------------------------------------------------------
 def test_soil_services_from_another_process(remote: Remote, tmp_path: Path) -> None:
     state = tmp_path / 'soil.npz'
     results = remote.set_parameters(soil_state_file=str(state), map_rate_hz=5.0)

@@ -75,7 +75,7 @@ def test_si_views_convert_the_schema_units_once():
 def test_every_parameter_has_a_unit_and_a_description():
     for spec in SCHEMA:
         assert spec.description.rstrip().endswith(']'), spec.name
-        if spec.type in ('double', 'integer', 'double_array'):
+        if spec.value_type in ('double', 'integer', 'double_array'):
             assert spec.min_value is not None and spec.max_value is not None, spec.name
 
 

@@ -57,7 +57,7 @@ def test_boussinesq_scalar_and_array_agree():
 
 # --- Rectangle: Newmark's corner factors ----------------------------------------------
 def _newmark(m: float, n: float) -> float:
-    """Newmark's (1935) corner factor, with the arctan branch taken past m^2 n^2 = m^2 + n^2 + 1."""
+    """Return Newmark's (1935) corner factor, arctan branch taken past m^2 n^2 = m^2 + n^2 + 1."""
     s = m * m + n * n + 1.0
     first = 2 * m * n * math.sqrt(s) / (s + m * m * n * n) * (s + 1.0) / s
     angle = math.atan2(2 * m * n * math.sqrt(s), s - m * m * n * n)  # in (0, pi): the branch
@@ -287,14 +287,14 @@ def test_janosi_hanamoto(j):
 
 
 def test_thrust_tends_to_capacity_and_vanishes_without_slip():
-    args = dict(
-        normal_load_n=21e3,
-        contact_area_m2=0.2,
-        contact_length_m=0.7,
-        cohesion_pa=27.4e3,
-        friction_angle_rad=math.radians(17),
-        shear_modulus_m=0.1,
-    )
+    args = {
+        'normal_load_n': 21e3,
+        'contact_area_m2': 0.2,
+        'contact_length_m': 0.7,
+        'cohesion_pa': 27.4e3,
+        'friction_angle_rad': math.radians(17),
+        'shear_modulus_m': 0.1,
+    }
     capacity = 27.4e3 * 0.2 + 21e3 * math.tan(math.radians(17))
     assert physics.janosi_hanamoto_thrust(slip=0.0, **args) == 0.0
     assert_allclose(

@@ -1,1 +1,1 @@
-"""rosbag2 reading, writing and the offline evaluator (the only subpackage that imports rosbags)."""
+"""rosbag2 reading, writing and the offline evaluator (the only subpackage importing rosbags)."""

@@ -21,7 +21,7 @@ __all__ = ['build_parser', 'main']
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The ``terrain-soil-eval`` argument parser."""
+    """Build the ``terrain-soil-eval`` argument parser."""
     p = argparse.ArgumentParser(
         prog='terrain-soil-eval',
         description='Evaluate a recorded drive (rosbag2, MCAP or sqlite3) with the terrain model '

@@ -102,7 +102,7 @@ def read_bag_metadata(path: str | Path) -> BagMetadata:
 
 
 def _metadata_topics(meta: BagMetadata | None) -> str:
-    """The topics a metadata.yaml names, for a refusal line."""
+    """Return the topics a metadata.yaml names, for a refusal line."""
     if meta is None:
         return 'an unreadable metadata.yaml'
     listed = [f'{name} ({msgtype or "type missing"})' for name, msgtype in meta.topics]
@@ -249,7 +249,7 @@ def select_topics(
 # --- input messages --------------------------------------------------------------------------
 @dataclass(frozen=True)
 class InputMessage:
-    """One input message: receive time, kind ('joint', 'odom', 'pose'), header stamp and message."""
+    """One input message: receive time, kind ('joint', 'odom', 'pose'), header stamp, message."""
 
     log_time_ns: int
     kind: str
@@ -474,7 +474,7 @@ def bag_topics(path: str | Path) -> dict[str, tuple[str, int]]:
 
 
 def read_output_bag(path: str | Path) -> dict[str, list[tuple[int, Any]]]:
-    """An output bag's messages by topic, deserialized: ``topic -> [(log_time_ns, msg)]``."""
+    """Read an output bag's messages by topic, deserialized: ``topic -> [(log_time_ns, msg)]``."""
     out: dict[str, list[tuple[int, Any]]] = {}
     with AnyReader([Path(path)], default_typestore=jazzy_typestore()) as reader:
         for conn, log_ns, raw in reader.messages():

@@ -13,12 +13,12 @@ __all__ = ['jazzy_typestore', 'message_types']
 
 
 def jazzy_typestore() -> Typestore:
-    """The rosbags typestore of ROS 2 Jazzy's standard messages."""
+    """Return the rosbags typestore of ROS 2 Jazzy's standard messages."""
     return get_typestore(Stores.ROS2_JAZZY)
 
 
 def message_types(typestore: Typestore) -> MessageTypes:
-    """The :data:`~terrain_soil.bridge.messages.MessageTypes` namespace of a rosbags typestore."""
+    """Build the :data:`~terrain_soil.bridge.messages.MessageTypes` namespace of a typestore."""
     t = typestore.types
     return SimpleNamespace(
         Header=t['std_msgs/msg/Header'],

@@ -42,7 +42,7 @@ OUTPUT_BAG_NAME = 'outputs'
 
 
 def _fresh_bag_path(path: Path) -> Path:
-    """An output bag folder ready for the rosbags Writer (a previous one of ours is removed)."""
+    """Make ``path`` ready for the rosbags Writer, removing a previous bag of ours there."""
     if path.exists():
         if not (path / 'metadata.yaml').is_file():
             raise BagEvalError(
@@ -91,7 +91,7 @@ class OutputBagWriter:
         self._conns: dict[str, Any] = {}
         self.wrench_topics = [cfg.wheel_wrench.name(wheel=w) for w in self.wheel_names]
         self.topics = {
-            spec.key: (spec.topic, spec.type)
+            spec.key: (spec.topic, spec.msg_type)
             for spec in (cfg.layout, cfg.wheel_snapshot, cfg.vehicle_totals, cfg.soil_map)
         }
         for key, (topic, msgtype) in self.topics.items():
@@ -100,7 +100,7 @@ class OutputBagWriter:
             )
         for topic in self.wrench_topics:
             self._conns[topic] = self._writer.add_connection(
-                topic, cfg.wheel_wrench.type, typestore=self.typestore
+                topic, cfg.wheel_wrench.msg_type, typestore=self.typestore
             )
         self._msgtypes = {topic: conn.msgtype for topic, conn in self._conns.items()}
 
@@ -113,14 +113,14 @@ class OutputBagWriter:
         self.write_raw(topic, time_ns, self.typestore.serialize_cdr(msg, self._msgtypes[topic]))
 
     def write_layout(self, time_ns: int) -> None:
-        """The layout description (YAML text) of the snapshot and totals topics."""
+        """Write the layout description (YAML text) of the snapshot and totals topics."""
         text = layout_yaml(self.wheel_names, self._topic_config)
         self.write_msg(self.topics['layout'][0], time_ns, self.types.String(data=text))
 
     def write_step(
         self, time_ns: int, result: StepResult, *, wrench_wheels: Iterable[int]
     ) -> None:
-        """The snapshot and totals of one step, and the wrenches of ``wrench_wheels``."""
+        """Write the snapshot and totals of one step, and the wrenches of ``wrench_wheels``."""
         self.write_rows(
             time_ns,
             result.time_s,
@@ -158,7 +158,7 @@ class OutputBagWriter:
         )
 
     def write_map(self, time_ns: int, msg: Any) -> None:
-        """A soil-map PointCloud2 (from :class:`~terrain_soil.bridge.soil_map.SoilMapJob`)."""
+        """Write a soil-map PointCloud2, from :class:`~terrain_soil.bridge.soil_map.SoilMapJob`."""
         self.write_msg(self.topics['soil_map'][0], time_ns, msg)
 
     def close(self) -> None:
@@ -317,7 +317,7 @@ class BackgroundBagWriter:
 
 
 def _bag_writer_child(conn: Any, path: Path, params: TerrainParams, typestore: Typestore) -> None:
-    """The child of :class:`BackgroundBagWriter`: runs its commands until close or abort."""
+    """Run the child of :class:`BackgroundBagWriter`: its commands until close or abort."""
     # An interrupt reaches the whole process group: the parent decides (abort).
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:

@@ -1,1 +1,5 @@
-"""Messages <-> model without ROS: topic config, input tracker, message builders, soil map, the loop core."""
+"""
+Messages <-> model without ROS.
+
+Topic config, input tracker, message builders, soil map and the loop core.
+"""

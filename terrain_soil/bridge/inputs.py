@@ -253,7 +253,7 @@ class InputTracker:
     # --- queries ---------------------------------------------------------------------
     @property
     def integrating_twist(self) -> bool:
-        """True when the pose comes from integrating the odometry twist."""
+        """Tell whether the pose comes from integrating the odometry twist."""
         return self._integrate
 
     def input_age_s(self, now_s: float) -> float:
@@ -264,7 +264,7 @@ class InputTracker:
         return now_s - min(stamps)  # type: ignore[type-var]
 
     def missing_wheels(self) -> list[str]:
-        """Configured wheels whose spin joint has not been seen."""
+        """List the configured wheels whose spin joint has not been seen."""
         return [w for w, seen in zip(self.params.wheel_names, self._seen_spin) if not seen]
 
     def wheel_states(self, now_s: float) -> WheelStates | None:

@@ -17,6 +17,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass
 import enum
+import time
 from typing import Any
 
 import numpy as np
@@ -54,7 +55,7 @@ def output_divider(update_rate_hz: float, rate_hz: float) -> int:
 
 def wrench_wheels(tick: int, n_wheels: int, every: int) -> range:
     """
-    The wheels whose wrench goes out on update ``tick`` (0 for the first).
+    Return the wheels whose wrench goes out on update ``tick`` (0 for the first).
 
     Each wheel's wrench goes out every ``every``-th update, wheel i on the updates
     with ``(tick - i) % every == 0``: staggered, so that a fast loop publishes a
@@ -149,6 +150,8 @@ class Tick:
         A finished soil-map PointCloud2 (of the core's message types), or None.
     notice : str or None
         A queued parameter change that could not be applied on this tick.
+    step_wall_s : float or None
+        Wall time of the model step, None when the model did not step [s].
 
     """
 
@@ -161,6 +164,7 @@ class Tick:
     wrench_wheels: range
     soil_map: Any
     notice: str | None = None
+    step_wall_s: float | None = None
 
     @property
     def time_s(self) -> float:
@@ -169,16 +173,16 @@ class Tick:
 
     @property
     def publishes(self) -> bool:
-        """False for a clock reset, which sends nothing."""
+        """Tell whether this tick sends anything (False for a clock reset, which sends nothing)."""
         return self.result is not None
 
     def snapshot_msg(self, types: MessageTypes) -> Any:
-        """The all-wheel snapshot of this tick (model time, wheel table)."""
+        """Build the all-wheel snapshot of this tick (model time, wheel table)."""
         result = self.result
         return wheel_snapshot_msg(types, result.time_s, result.wheel_names, result.wheel_table())
 
     def totals_msg(self, types: MessageTypes) -> Any:
-        """The vehicle totals of this tick."""
+        """Build the vehicle totals of this tick."""
         return vehicle_totals_msg(types, self.result.time_s, self.result.vehicle_row())
 
     def wrench_msgs(self, types: MessageTypes, frames: list[str]) -> list[tuple[int, Any]]:
@@ -239,27 +243,27 @@ class LoopCore:
     # --- state -----------------------------------------------------------------------------
     @property
     def model(self) -> TerrainModel:
-        """The terrain model."""
+        """Return the terrain model."""
         return self._model
 
     @property
     def tracker(self) -> InputTracker:
-        """The input tracker."""
+        """Return the input tracker."""
         return self._tracker
 
     @property
     def params(self) -> TerrainParams:
-        """The parameters in force."""
+        """Return the parameters in force."""
         return self._model.params
 
     @property
     def rate_hz(self) -> float:
-        """The update rate the output schedule is set for [Hz]."""
+        """Return the update rate the output schedule is set for [Hz]."""
         return self._rate_hz
 
     @property
     def ticks(self) -> int:
-        """Updates that published so far."""
+        """Count the updates that published so far."""
         return self._index
 
     def _configure(self) -> None:
@@ -331,9 +335,11 @@ class LoopCore:
             return None
         notice = self._apply_pending() if self._pending else None
         now_s = now_ns * 1e-9
+        started_s = time.perf_counter()
         result, stale, error = step_or_zero(
             self._model, self._tracker, now_s, dt_s, self.params['stale_input_timeout_s']
         )
+        step_wall_s = time.perf_counter() - started_s
         status = (
             TickStatus.STALE
             if stale
@@ -354,6 +360,7 @@ class LoopCore:
             wheels,
             self._advance_map(index, now_s),
             notice,
+            step_wall_s if status is TickStatus.STEPPED else None,
         )
 
     def _advance_map(self, index: int, now_s: float) -> Any:

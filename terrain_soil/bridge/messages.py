@@ -1,6 +1,7 @@
 """
-Message builders of the outputs and small conversions, shared by the node, the bag tool and
-the demo.
+Message builders of the outputs and small conversions.
+
+Shared by the node, the bag tool and the demo.
 
 Outputs are built through a :class:`MessageTypes` namespace of message classes with every
 field passed by keyword, which both rclpy message classes and rosbags typestore dataclasses
@@ -140,8 +141,9 @@ def wheel_snapshot_msg(
     types: MessageTypes, time_s: float, wheel_names: Sequence[str], table: np.ndarray
 ) -> Any:
     """
-    The all-wheel snapshot of one step (model time, wheel table), laid out by
-    :func:`snapshot_layout`.
+    Build the all-wheel snapshot of one step (model time, wheel table).
+
+    Laid out by :func:`snapshot_layout`.
     """
     data = np.concatenate(([time_s], np.asarray(table, dtype=np.float64).ravel()))
     dims = (
@@ -161,7 +163,7 @@ def vehicle_totals_msg(types: MessageTypes, time_s: float, vehicle_row: np.ndarr
 
 def layout_yaml(wheel_names: Sequence[str], topics: TopicConfig) -> str:
     """
-    The text of the latched layout topic: the snapshot and totals layouts as YAML.
+    Compose the text of the latched layout topic: the snapshot and totals layouts as YAML.
 
     Parameters
     ----------
@@ -195,7 +197,7 @@ class LayoutError(ValueError):
 
 def dim_label(kind: str, names: Sequence[str]) -> str:
     """
-    The label of a multiarray dimension: ``<kind>=<name>,<name>,...``.
+    Return the label of a multiarray dimension: ``<kind>=<name>,<name>,...``.
 
     ``kind`` is ``wheel`` (the snapshot's rows) or ``field`` (columns).
     """
@@ -204,7 +206,7 @@ def dim_label(kind: str, names: Sequence[str]) -> str:
 
 def _multiarray_data(msg: Any, kind: str, expected: tuple[str | None, ...]) -> np.ndarray:
     """
-    The rows x columns block of a Float64MultiArray whose dimension labels are ``expected``.
+    Return the rows x columns block of a Float64MultiArray labelled ``expected``.
 
     A None in ``expected`` accepts any label of that dimension that starts with ``wheel=``.
     """
@@ -222,14 +224,15 @@ def _multiarray_data(msg: Any, kind: str, expected: tuple[str | None, ...]) -> n
     size = int(np.prod(shape))
     if len(data) < offset + size:
         raise LayoutError(f'{kind} has {len(data)} values, its layout needs {offset + size}')
-    return data[offset : offset + size].reshape(shape)
+    stop = offset + size
+    return data[offset:stop].reshape(shape)
 
 
 def decode_wheel_snapshot(
     msg: Any, wheel_names: Sequence[str] | None = None
 ) -> tuple[float, np.ndarray]:
     """
-    The model time and wheel table of an all-wheel snapshot (:func:`wheel_snapshot_msg`).
+    Decode the model time and wheel table of an all-wheel snapshot (:func:`wheel_snapshot_msg`).
 
     Parameters
     ----------
@@ -257,7 +260,9 @@ def decode_wheel_snapshot(
 
 def decode_vehicle_totals(msg: Any) -> tuple[float, np.ndarray]:
     """
-    The model time and vehicle row of a vehicle-totals message (:func:`vehicle_totals_msg`).
+    Decode the model time and vehicle row of a vehicle-totals message.
+
+    The message is one :func:`vehicle_totals_msg` builds.
 
     Returns
     -------
@@ -276,7 +281,7 @@ def decode_vehicle_totals(msg: Any) -> tuple[float, np.ndarray]:
 
 def decode_soil_map(msg: Any) -> dict[str, np.ndarray]:
     """
-    The soil columns of a soil-map ``sensor_msgs/PointCloud2``.
+    Decode the soil columns of a soil-map ``sensor_msgs/PointCloud2``.
 
     Reads the clouds :func:`terrain_soil.bridge.soil_map.soil_map_msg` builds, by the
     fields' names and offsets.

@@ -1,4 +1,8 @@
-"""The soil map (``sensor_msgs/PointCloud2`` of rut depth and density), read a few tiles at a time."""
+"""
+The soil map: a ``sensor_msgs/PointCloud2`` of rut depth and density.
+
+The grid is read a few tiles at a time.
+"""
 
 from __future__ import annotations
 
@@ -15,8 +19,10 @@ def soil_map_columns(
     columns: dict[str, np.ndarray], centre_xy: tuple[float, float], radius_m: float
 ) -> dict[str, np.ndarray]:
     """
-    The columns a soil map shows: within ``radius_m`` of ``centre_xy`` with a rut of at
-    least 0.1 mm; ``x_m``, ``y_m``, ``rut_depth_m`` and ``top_density_kg_m3``.
+    Select the columns a soil map shows.
+
+    These are the columns within ``radius_m`` of ``centre_xy`` with a rut of at least
+    0.1 mm; ``x_m``, ``y_m``, ``rut_depth_m`` and ``top_density_kg_m3``.
 
     Takes the columns of :meth:`SoilGrid.columns`, or its own output (it is idempotent).
     """
@@ -137,8 +143,9 @@ class SoilMapJob:
             else min(len(self._tiles), self._next + max_tiles)
         )
         stamp_s, frame_id, centre_xy, radius_m = self._args
+        first = self._next
         columns = model.grid.columns(
-            tiles=self._tiles[self._next : stop],
+            tiles=self._tiles[first:stop],
             now_s=model.time_s,
             time_constant_s=model.params['soil.time_constant_s'],
         )

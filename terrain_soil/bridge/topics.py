@@ -1,5 +1,7 @@
 """
-Topic names, message types, QoS and frames of the package, read once from ``msg_config/topics.yaml``.
+Topic names, message types, QoS and frames of the package.
+
+They are read once from ``msg_config/topics.yaml``.
 
 :class:`TopicConfig` is the one typed view of that file: the node, the bag
 reader and writer, the demo vehicle and the tests take their names, types,
@@ -80,7 +82,7 @@ class TopicSpec:
         Key in ``topics.yaml`` (``joint_states``, ``wheel_wrench``, ...).
     topic : str
         Topic name; '' disables an optional input.
-    type : str
+    msg_type : str
         Message type, e.g. ``sensor_msgs/msg/JointState``.
     qos : QosSpec
         QoS of the publishers and subscriptions.
@@ -89,11 +91,11 @@ class TopicSpec:
 
     key: str
     topic: str
-    type: str
+    msg_type: str
     qos: QosSpec
 
     def name(self, **fields: str) -> str:
-        """The topic name with ``{wheel}`` (and any other field) filled in."""
+        """Return the topic name with ``{wheel}`` (and any other field) filled in."""
         return self.topic.format(**fields)
 
 
@@ -191,26 +193,26 @@ class TopicConfig:
 
     @property
     def inputs(self) -> tuple[TopicSpec, ...]:
-        """The input topics (the pose one even when it is off)."""
+        """Return the input topics (the pose one even when it is off)."""
         return tuple(getattr(self, key) for key in _INPUTS)
 
     @property
     def outputs(self) -> tuple[TopicSpec, ...]:
-        """The output topics."""
+        """Return the output topics."""
         return tuple(getattr(self, key) for key in _OUTPUTS)
 
     def wheel_frame_of(self, wheel: str) -> str:
-        """The frame of one wheel's wrench."""
+        """Return the frame of one wheel's wrench."""
         return self.wheel_frame.format(wheel=wheel)
 
     def with_pose_topic(self, topic: str) -> TopicConfig:
-        """A copy with the separate PoseStamped input on ``topic`` ('' turns it off)."""
+        """Return a copy with the separate PoseStamped input on ``topic`` ('' turns it off)."""
         return dataclasses.replace(self, pose=dataclasses.replace(self.pose, topic=topic))
 
 
 def msg_config_dir() -> Path:
     """
-    The ``msg_config`` folder: of the source tree, or of the install's share.
+    Find the ``msg_config`` folder: of the source tree, or of the install's share.
 
     colcon and pip put the package at ``<prefix>/lib/pythonX.Y/site-packages/terrain_soil``
     and its data at ``<prefix>/share/terrain_soil``; found from this file, so that no

@@ -165,9 +165,10 @@ def _column_densities(
     state, slots, layer_level, shift, now_s, time_constant_s, relax, out
 ):  # pragma: no cover - compiled
     """
-    Density of every column of the tiles ``slots`` (2**shift columns a side), layer by
-    layer: (layers, columns), a coarse layer's at its cell's anchor column; relaxed to
-    ``now_s`` when ``relax``.
+    Fill ``out`` with the density of every column of the tiles ``slots``.
+
+    The tiles are 2**shift columns a side; ``out`` is (layers, columns), a coarse
+    layer's density at its cell's anchor column, relaxed to ``now_s`` when ``relax``.
     """
     side = 1 << shift
     cells = side * side
@@ -316,7 +317,7 @@ class SoilGrid:
 
     @property
     def n_tiles(self) -> int:
-        """Number of allocated tiles."""
+        """Return the number of allocated tiles."""
         return len(self._tile_keys)
 
     @property
@@ -360,7 +361,7 @@ class SoilGrid:
         half_extent_cells: NDArray,
     ) -> tuple[NDArray, NDArray, NDArray]:
         """
-        The distinct elements of a batch of stencils, allocating their tiles.
+        Find the distinct elements of a batch of stencils, allocating their tiles.
 
         Row r is a stencil around column (``cell_x[r]``, ``cell_y[r]``): entry j is
         the element of layer ``layer[r, j]`` in the cell ``(dx, dy)[r, j]`` cells of
@@ -432,8 +433,10 @@ class SoilGrid:
         self, index: NDArray, now_s: float, time_constant_s: float
     ) -> tuple[NDArray, NDArray, NDArray]:
         """
-        State of elements brought up to ``now_s`` (the zero-stress rebound since their last
-        update, see :meth:`relax_all`): copies of their density, plastic density and max stress.
+        Read the state of elements brought up to ``now_s``.
+
+        Applies the zero-stress rebound since their last update (see :meth:`relax_all`)
+        and returns copies of their density, plastic density and max stress.
         """
         n = len(index)
         density, plastic, max_stress = np.empty(n), np.empty(n), np.empty(n)
@@ -458,7 +461,11 @@ class SoilGrid:
 
     # --- derived quantities ---------------------------------------------------
     def compression_m(self, thickness_m: NDArray, density: NDArray) -> NDArray:
-        """Thickness lost by layers of undisturbed ``thickness_m`` at ``density`` (mass kept) [m]."""
+        """
+        Compute the thickness lost by layers of undisturbed ``thickness_m`` [m].
+
+        The layers are at ``density``, with their mass kept.
+        """
         return thickness_m * (1.0 - self.initial_density_kg_m3 / density)
 
     def tiles_near(self, centre_xy_m: tuple[float, float], radius_m: float) -> NDArray:
@@ -480,7 +487,7 @@ class SoilGrid:
         time_constant_s: float | None = None,
     ) -> dict[str, NDArray]:
         """
-        The allocated columns: centre position, rut depth and layer densities.
+        Return the allocated columns: centre position, rut depth and layer densities.
 
         Parameters
         ----------

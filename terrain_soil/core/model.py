@@ -81,7 +81,7 @@ def _wheel_arrays(wheels: WheelStates, n: int) -> tuple[NDArray, ...]:
 
 def compaction_law(params: TerrainParams) -> physics.CompactionLaw:
     """
-    The compaction law of the soil in ``params`` (SI units).
+    Build the compaction law of the soil in ``params`` (SI units).
 
     The virgin compression curve passes through (preconsolidation stress, bulk
     density + rebound) at the reference saturation: the undisturbed soil has
@@ -124,17 +124,17 @@ class TerrainModel:
     # --- construction ---------------------------------------------------------
     @property
     def params(self) -> TerrainParams:
-        """Current parameters."""
+        """Return the current parameters."""
         return self._params
 
     @property
     def grid(self) -> SoilGrid:
-        """The soil state."""
+        """Return the soil state."""
         return self._grid
 
     @property
     def stencils(self) -> StencilCache:
-        """The stencils of the patches and their element indices (for inspection)."""
+        """Return the stencils of the patches and their element indices (for inspection)."""
         return self._stencils
 
     @property
@@ -453,7 +453,11 @@ class TerrainModel:
         )
 
     def zero_result(self) -> StepResult:
-        """A result with zero forces and power at the current sinkage and energy (stale inputs)."""
+        """
+        Build a result with zero forces and power (for stale inputs).
+
+        Sinkage and energy stay at their current values.
+        """
         n = self._n
         zeros = np.zeros(n)
         length, _ = self.contact_patch(self._sinkage)

@@ -24,7 +24,9 @@ from terrain_soil.physics.constants import STANDARD_GRAVITY_M_S2
 import yaml
 
 __all__ = [
+    'KG_M3_PER_G_CM3',
     'NODE_NAME',
+    'PA_PER_KPA',
     'SCHEMA',
     'ParamError',
     'ParamSpec',
@@ -37,6 +39,10 @@ __all__ = [
 ]
 
 NODE_NAME = 'terrain_soil'
+#: Pa per kPa: a schema ``*_kpa`` stress times this is the model's SI stress [Pa].
+PA_PER_KPA = 1e3
+#: kg/m^3 per g/cm^3: a schema ``*_g_cm3`` density times this is the SI density [kg/m^3].
+KG_M3_PER_G_CM3 = 1e3
 
 
 class ParamError(ValueError):
@@ -52,7 +58,7 @@ class ParamSpec:
     ----------
     name : str
         Dotted ROS parameter name, with the unit as suffix.
-    type : str
+    value_type : str
         One of ``double``, ``integer``, ``bool``, ``string``, ``double_array``,
         ``string_array``.
     default : Any
@@ -68,7 +74,7 @@ class ParamSpec:
     """
 
     name: str
-    type: str
+    value_type: str
     default: Any
     description: str
     min_value: float | None = None
@@ -204,7 +210,8 @@ SCHEMA: tuple[ParamSpec, ...] = (
 )
 # fmt: on
 
-_YAML_HEADER = """terrain_soil parameters: the Stryker 8x8 ICV (paper Table 1) on USCS CL soil of the
+_YAML_HEADER = """\
+terrain_soil parameters: the Stryker 8x8 ICV (paper Table 1) on USCS CL soil of the
 Ethan Allen Firing Range terrain code (paper Table 2). A ROS 2 parameters file:
   terrain_soil_node --ros-args --params-file config/stryker_cl.yaml
 Values not in the paper carry their source or calibration in their comment.
@@ -224,7 +231,7 @@ def _copy(value: Any) -> Any:
 
 def _coerce(spec: ParamSpec, value: Any) -> Any:
     """Check the type of one value and return it in its canonical Python type."""
-    kind = spec.type
+    kind = spec.value_type
     if kind == 'double':
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ParamError(f'{spec.name}: expected a number, got {value!r}')
@@ -279,7 +286,7 @@ def _check_range(spec: ParamSpec, value: Any) -> None:
 
 
 def _check_consistency(values: Mapping[str, Any]) -> None:
-    """Checks that involve more than one parameter (and the non-empty state file path)."""
+    """Run the checks that involve more than one parameter (and the non-empty state file path)."""
     if not str(values['soil_state_file']).strip():
         raise ParamError('soil_state_file must be a non-empty path')
     names = values['vehicle.wheel_names']
@@ -477,7 +484,7 @@ class TerrainParams:
 
     @property
     def wheel_load_n(self) -> float:
-        """Normal load of each wheel, an equal share of the weight [N]."""
+        """Return the normal load of each wheel, an equal share of the weight [N]."""
         return self.vehicle_weight_n / len(self.wheel_names)
 
     @property
@@ -488,12 +495,12 @@ class TerrainParams:
     @property
     def rating_cone_index_pa(self) -> float:
         """Rating cone index RCI [Pa]."""
-        return self.values['soil.rci_kpa'] * 1e3
+        return self.values['soil.rci_kpa'] * PA_PER_KPA
 
     @property
     def cohesion_pa(self) -> float:
         """Cohesion c [Pa]."""
-        return self.values['soil.cohesion_kpa'] * 1e3
+        return self.values['soil.cohesion_kpa'] * PA_PER_KPA
 
     @property
     def friction_angle_rad(self) -> float:
@@ -503,27 +510,27 @@ class TerrainParams:
     @property
     def bulk_density_kg_m3(self) -> float:
         """Bulk density of the undisturbed soil [kg/m^3]."""
-        return self.values['soil.bulk_density_g_cm3'] * 1e3
+        return self.values['soil.bulk_density_g_cm3'] * KG_M3_PER_G_CM3
 
     @property
     def unit_weight_n_per_m3(self) -> float:
-        """Unit weight of the undisturbed soil, gamma = rho g [N/m^3]."""
+        """Return the unit weight of the undisturbed soil, gamma = rho g [N/m^3]."""
         return self.bulk_density_kg_m3 * STANDARD_GRAVITY_M_S2
 
     @property
     def rebound_kg_m3(self) -> float:
         """Rebound constant R_b of the compaction law [kg/m^3]."""
-        return self.values['soil.rebound_g_cm3'] * 1e3
+        return self.values['soil.rebound_g_cm3'] * KG_M3_PER_G_CM3
 
     @property
     def compression_index_kg_m3(self) -> float:
         """Compression index C of Eq. 3, density per decade of stress [kg/m^3]."""
-        return self.values['soil.compression_index_g_cm3'] * 1e3
+        return self.values['soil.compression_index_g_cm3'] * KG_M3_PER_G_CM3
 
     @property
     def preconsolidation_stress_pa(self) -> float:
         """Largest stress the undisturbed soil has carried, sigma_k of Eq. 3 [Pa]."""
-        return self.values['soil.preconsolidation_stress_kpa'] * 1e3
+        return self.values['soil.preconsolidation_stress_kpa'] * PA_PER_KPA
 
     @property
     def saturation(self) -> float:
@@ -538,11 +545,11 @@ class TerrainParams:
     @property
     def saturation_slope_kg_m3(self) -> float:
         """S_T of Eq. 3, density change per unit degree of saturation [kg/m^3]."""
-        return self.values['soil.saturation_slope_g_cm3'] * 1e3
+        return self.values['soil.saturation_slope_g_cm3'] * KG_M3_PER_G_CM3
 
 
 def markdown_table() -> str:
-    """The schema as a markdown table, for the README."""
+    """Render the schema as a markdown table, for the README."""
     lines = ['| parameter | type | default | range | description |', '|---|---|---|---|---|']
     for s in SCHEMA:
         rng = '' if s.min_value is None else f'[{s.min_value:g}, {s.max_value:g}]'
@@ -556,7 +563,8 @@ def markdown_table() -> str:
             )
         )
         flag = ' (read-only)' if s.structural else ''
-        lines.append(f'| `{s.name}` | {s.type} | {default} | {rng} | {s.description}{flag} |')
+        row = f'| `{s.name}` | {s.value_type} | {default} | {rng} | {s.description}{flag} |'
+        lines.append(row)
     return '\n'.join(lines)
 
 
@@ -574,7 +582,7 @@ def _yaml_scalar(value: Any) -> str:
 
 def params_yaml(values: Mapping[str, Any] | None = None, *, header: str = '') -> str:
     """
-    A ROS 2 parameters file for the node, with every schema description as a comment.
+    Render a ROS 2 parameters file for the node, with every schema description as a comment.
 
     Parameters
     ----------

@@ -227,12 +227,12 @@ class StencilCache:
 
     @property
     def current(self) -> StencilSet | None:
-        """The set the last :meth:`stencil_set` call returned (None before the first)."""
+        """Return the set the last :meth:`stencil_set` call returned (None before the first)."""
         return self._set
 
     @property
     def current_bins(self) -> list[tuple[int, int]] | None:
-        """The (heading, length) bin of each row of :attr:`current`."""
+        """Return the (heading, length) bin of each row of :attr:`current`."""
         return None if self._keys is None else list(self._keys)
 
     @property

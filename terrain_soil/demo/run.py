@@ -52,7 +52,7 @@ def default_params_file() -> Path:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The ``terrain-soil-demo`` argument parser."""
+    """Build the ``terrain-soil-demo`` argument parser."""
     p = argparse.ArgumentParser(
         prog='terrain-soil-demo',
         description='Run the terrain node with the demo vehicle on a scenario (loopback only) and '
@@ -257,7 +257,8 @@ def run_demo(
 
     def decode(spec: TopicSpec) -> list[tuple[int, Any]]:
         return [
-            (t, store.deserialize_cdr(raw, spec.type)) for t, raw in recorded.messages[spec.topic]
+            (t, store.deserialize_cdr(raw, spec.msg_type))
+            for t, raw in recorded.messages[spec.topic]
         ]
 
     snapshots, totals = decode(cfg.wheel_snapshot), decode(cfg.vehicle_totals)

@@ -286,7 +286,7 @@ class ScenarioRunner:
 
     @property
     def finished(self) -> bool:
-        """True once the last leg is driven to its end."""
+        """Tell whether the last leg is driven to its end."""
         return self._leg >= len(self.scenario.legs)
 
     def _must_stop_at_leg_end(self) -> bool:
@@ -313,7 +313,7 @@ class ScenarioRunner:
         return math.copysign(speed, leg.speed_m_s)
 
     def sample(self) -> Sample:
-        """The vehicle now."""
+        """Return the state of the vehicle now."""
         x, y, yaw = self._pose
         k = 0.0 if self.finished else self.scenario.legs[self._leg].curvature_1_m
         v = self._v_m_s
@@ -388,7 +388,11 @@ class ScenarioRunner:
 def _arc(
     pose: tuple[float, float, float], ds_m: float, k_1_m: float
 ) -> tuple[float, float, float]:
-    """Pose after a signed distance ``ds_m`` (negative: reversing) along an arc of curvature ``k_1_m``."""
+    """
+    Return the pose after a signed distance ``ds_m`` along an arc of curvature ``k_1_m``.
+
+    A negative ``ds_m`` drives the arc in reverse.
+    """
     x, y, yaw = pose
     dyaw = k_1_m * ds_m
     if abs(dyaw) < 1e-12:
@@ -412,7 +416,7 @@ def run_scenario(
     start_pose: tuple[float, float, float] = (0.0, 0.0, 0.0),
 ) -> Iterator[Sample]:
     """
-    The kinematic time series of a scenario, one sample every ``1 / rate_hz``.
+    Generate the kinematic time series of a scenario, one sample every ``1 / rate_hz``.
 
     Parameters
     ----------

@@ -44,11 +44,11 @@ NODE_NAME = 'terrain_soil_demo_vehicle'
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The command-line parser (ROS arguments after ``--ros-args`` are left to rclpy)."""
+    """Build the command-line parser (ROS arguments after ``--ros-args`` are left to rclpy)."""
     p = argparse.ArgumentParser(
         prog='terrain_soil_demo_vehicle',
-        description='A Stryker-like 8x8 demo vehicle: publishes /clock, JointState and Odometry for '
-        "a scenario (closed loop on the terrain node's wheel wrenches), or writes the "
+        description='A Stryker-like 8x8 demo vehicle: publishes /clock, JointState and Odometry '
+        "for a scenario (closed loop on the terrain node's wheel wrenches), or writes the "
         'scenario to a bag.',
     )
     p.add_argument(
@@ -255,7 +255,7 @@ def _make_node_class() -> type:
             )
 
         def _node_seen(self) -> bool:
-            """The terrain node publishes wrenches and subscribes to the joint states."""
+            """Tell whether the terrain node publishes wrenches and subscribes to joint states."""
             return (
                 self.count_publishers(self._first_wrench_topic) > 0
                 and self._pub_joint.get_subscription_count() > 0

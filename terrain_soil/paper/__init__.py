@@ -13,6 +13,8 @@ equation to :mod:`terrain_soil.physics` or the grid model
   bulldozing of one tire (Figs. 9-14);
 - :mod:`~terrain_soil.paper.resistance`: the incumbent semi-empirical motion
   resistance beside the grid model's;
+- :mod:`~terrain_soil.paper.rows`: the rows of that table, one builder per
+  part of Section 4, read off the scenario results;
 - :mod:`~terrain_soil.paper.table`: every scenario run, and the table of each
   number the paper reports beside the model's (markdown and CSV);
 - :mod:`~terrain_soil.paper.calibration`: the grid search of the free parameters;

@@ -37,8 +37,9 @@ __all__ = [
 
 def contact_length_m(params: TerrainParams, sinkage_m: ArrayLike) -> NDArray[np.float64]:
     """
-    Contact length of a tire at a sinkage, as the grid model computes it
-    (:func:`terrain_soil.physics.contact_patch`).
+    Return the contact length of a tire at a sinkage, as the grid model computes it.
+
+    The grid model's contact patch is :func:`terrain_soil.physics.contact_patch`.
 
     Parameters
     ----------

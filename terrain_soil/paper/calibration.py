@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 from terrain_soil.core.model import compaction_law
-from terrain_soil.core.params import TerrainParams
+from terrain_soil.core.params import KG_M3_PER_G_CM3, PA_PER_KPA, TerrainParams
 from terrain_soil.paper.element import (
     element_passes,
     ElementPasses,
@@ -99,7 +99,7 @@ class CalibrationCandidate:
     largest_rise_ratio: float
 
     def as_params(self) -> dict[str, float]:
-        """The candidate as schema parameter values."""
+        """Return the candidate as schema parameter values."""
         return {
             'vehicle.tire_deflection_m': self.tire_deflection_m,
             'soil.compression_index_g_cm3': self.compression_index_g_cm3,
@@ -130,7 +130,7 @@ def calibrate(
     rise_ratio_limit: float = RISE_RATIO_LIMIT,
 ) -> list[CalibrationCandidate]:
     """
-    Coarse grid search of the four free parameters against the paper's Section 4.1 numbers.
+    Search a coarse grid of the four free parameters against the paper's Section 4.1 numbers.
 
     The free parameters (not in the paper) are the tire deflection, which sets
     the contact length and pressure, and the compression index, preconsolidation
@@ -146,9 +146,14 @@ def calibrate(
     ----------
     params : TerrainParams, optional
         Everything else; defaults to the schema defaults.
-    deflections_m, compression_indices_g_cm3, preconsolidation_stresses_kpa,
+    deflections_m : sequence of float
+        Grid of ``vehicle.tire_deflection_m`` [m].
+    compression_indices_g_cm3 : sequence of float
+        Grid of ``soil.compression_index_g_cm3`` [g/cm^3].
+    preconsolidation_stresses_kpa : sequence of float
+        Grid of ``soil.preconsolidation_stress_kpa`` [kPa].
     saturation_slopes_g_cm3 : sequence of float
-        Grid values [m], [g/cm^3], [kPa], [g/cm^3].
+        Grid of ``soil.saturation_slope_g_cm3`` [g/cm^3].
     targets_pct : Mapping, default CALIBRATION_TARGETS_PCT
         Paper values of the targets [%].
     max_density_g_cm3 : float, default 1.9
@@ -174,9 +179,9 @@ def calibrate(
     def run(p: TerrainParams, speed: float) -> ElementPasses:
         law = dataclasses.replace(
             compaction_law(p),
-            compression_index_kg_m3=c_grid * 1e3,
-            reference_stress_pa=sk_grid * 1e3,
-            saturation_slope_kg_m3=st_grid * 1e3,
+            compression_index_kg_m3=c_grid * KG_M3_PER_G_CM3,
+            reference_stress_pa=sk_grid * PA_PER_KPA,
+            saturation_slope_kg_m3=st_grid * KG_M3_PER_G_CM3,
         )
         return element_passes(p, speed, law=law)
 
@@ -217,7 +222,8 @@ def calibrate(
             ],
             axis=0,
         )
-        feasible = (max_final / 1e3 <= max_density_g_cm3) & (rise_ratio <= rise_ratio_limit)
+        plausible = max_final / KG_M3_PER_G_CM3 <= max_density_g_cm3
+        feasible = plausible & (rise_ratio <= rise_ratio_limit)
         score = np.where(feasible, score, np.inf)
         for idx in np.ndindex(shape):
             candidates.append(
@@ -228,7 +234,7 @@ def calibrate(
                     saturation_slope_g_cm3=float(st_grid[0, 0, idx[2]]),
                     score=float(score[idx]),
                     metrics_pct={k: float(m[idx]) for k, m in metrics.items()},
-                    max_final_density_g_cm3=float(max_final[idx]) / 1e3,
+                    max_final_density_g_cm3=float(max_final[idx]) / KG_M3_PER_G_CM3,
                     largest_rise_ratio=float(rise_ratio[idx]),
                 )
             )
@@ -285,11 +291,12 @@ def write_calibration(path: str | Path, candidates: Sequence[CalibrationCandidat
 
 def describe_candidate(cand: CalibrationCandidate) -> str:
     """
-    One line on a candidate: its parameters, score and each target's value.
+    Describe a candidate in one line: its parameters, score and each target's value.
 
     Parameters
     ----------
     cand : CalibrationCandidate
+        From :func:`calibrate`.
 
     Returns
     -------

@@ -66,7 +66,7 @@ def write_outputs(
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The command's argument parser."""
+    """Build the command's argument parser."""
     parser = argparse.ArgumentParser(
         prog='terrain-soil-paper',
         description="Reproduce the paper's Section 4 results: table, CSV and figures.",

@@ -276,7 +276,7 @@ class ElementHistory:
 
     @property
     def passes(self) -> ElementPasses:
-        """The history summarized pass by pass."""
+        """Summarize the history pass by pass."""
         starts = np.concatenate(([0], self.loading.pass_end_index[:-1] + 1))
         return ElementPasses(
             density_kg_m3=np.maximum.reduceat(self.density_kg_m3, starts, axis=0),
@@ -327,7 +327,7 @@ def element_passes(
     dt_s: float | None = None,
 ) -> ElementPasses:
     """
-    The element's pass-by-pass summary, without keeping its history (for parameter searches).
+    Summarize the element pass by pass, without keeping its history (for parameter searches).
 
     Parameters
     ----------
@@ -402,7 +402,7 @@ class PassStatistics:
 
 def pass_statistics(passes: ElementPasses) -> PassStatistics:
     """
-    The per-pass statistics of the element (see :class:`PassStatistics`).
+    Compute the per-pass statistics of the element (see :class:`PassStatistics`).
 
     Parameters
     ----------

@@ -85,7 +85,7 @@ class ResultLog:
 
     def arrays(self) -> dict[str, NDArray]:
         """
-        The log as arrays, one row per step.
+        Return the log as arrays, one row per step.
 
         ``time_s``, ``model_time_s``, ``x_m``, ``y_m``, ``stale`` (steps), ``table``
         (steps x wheels x fields) and ``vehicle`` (steps x VEHICLE_FIELDS).
@@ -152,7 +152,7 @@ def log_from_output_messages(
     poses: Sequence[tuple[int, float, float]] = (),
 ) -> ResultLog:
     """
-    A :class:`ResultLog` from a node's snapshot and vehicle-totals messages.
+    Build a :class:`ResultLog` from a node's snapshot and vehicle-totals messages.
 
     Parameters
     ----------

@@ -17,7 +17,7 @@ __all__ = ['final_rut_columns', 'write_outputs', 'write_plots']
 
 
 def final_rut_columns(model: TerrainModel) -> dict[str, NDArray]:
-    """The soil columns at the end of a run, relaxed to the model time."""
+    """Return the soil columns at the end of a run, relaxed to the model time."""
     return model.grid.columns(
         now_s=model.time_s, time_constant_s=model.params['soil.time_constant_s']
     )

@@ -346,7 +346,8 @@ def plot_eval_rut_map(
         # After a jump (a pose source taking over) only the final stretch is mapped.
         jumps = np.flatnonzero(np.hypot(np.diff(px), np.diff(py)) > 50.0)
         if len(jumps):
-            px, py = px[jumps[-1] + 1 :], py[jumps[-1] + 1 :]
+            start = jumps[-1] + 1
+            px, py = px[start:], py[start:]
     x = np.asarray(x_m, dtype=float)
     y = np.asarray(y_m, dtype=float)
     rut = np.asarray(rut_depth_m, dtype=float)

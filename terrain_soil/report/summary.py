@@ -19,7 +19,7 @@ __all__ = ['format_wheel_table', 'summarize']
 
 
 def _r(value: float, digits: int = 6) -> float | None:
-    """A JSON-safe rounded float (None for NaN or inf)."""
+    """Round to a JSON-safe float (None for NaN or inf)."""
     value = float(value)
     return round(value, digits) if math.isfinite(value) else None
 
@@ -33,7 +33,7 @@ def summarize(
     extra: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """
-    The summary of a run: distance, duration, energy, power, sinkage, slide-out margin.
+    Summarize a run: distance, duration, energy, power, sinkage, slide-out margin.
 
     Parameters
     ----------
@@ -109,7 +109,7 @@ def summarize(
 
 
 def format_wheel_table(summary: dict[str, Any]) -> str:
-    """The per-wheel table of a summary: sinkage, energy and mean power by mechanism."""
+    """Format the per-wheel table of a summary: sinkage, energy and mean power by mechanism."""
     short = {
         'compaction': 'compact',
         'longitudinal_bulldozing': 'long.bull',

@@ -27,9 +27,10 @@ CSV_COLUMNS = _FIRST_COLUMNS + tuple(f for f in WHEEL_FIELDS if f not in _FIRST_
 
 def write_wheels_csv(path: str | Path, log: ResultLog) -> Path:
     """
-    Write ``wheels.csv``: one row per wheel per step, columns ``time_s, wheel`` + :data:`CSV_COLUMNS`.
+    Write ``wheels.csv``: one row per wheel per step.
 
-    Values are written with 9 significant digits; time with microseconds.
+    The columns are ``time_s, wheel`` + :data:`CSV_COLUMNS`. Values are written with 9
+    significant digits; time with microseconds.
     """
     path = Path(path)
     a = log.arrays()

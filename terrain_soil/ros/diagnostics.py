@@ -120,7 +120,7 @@ class LoopStats:
 
     def take_window(self, now_s: float) -> dict[str, float]:
         """
-        The statistics of the window that ends at ``now_s``, and start a new one.
+        Return the statistics of the window that ends at ``now_s``, and start a new one.
 
         Returns
         -------
@@ -170,7 +170,7 @@ def diagnostic_statuses(
     pose_topic: str,
 ) -> list[Status]:
     """
-    The node's diagnostics: loop timing, inputs, soil grid.
+    Build the node's diagnostics: loop timing, inputs, soil grid.
 
     Parameters
     ----------
@@ -307,7 +307,11 @@ def diagnostic_statuses(
 
 
 def diagnostic_array(statuses: list[Status], stamp: object) -> DiagnosticArray:
-    """The ``/diagnostics`` message of ``statuses``, stamped ``stamp`` (builtin_interfaces/Time)."""
+    """
+    Build the ``/diagnostics`` message of ``statuses``, stamped ``stamp``.
+
+    ``stamp`` is a builtin_interfaces/Time.
+    """
     return DiagnosticArray(
         header=Header(stamp=stamp),
         status=[

@@ -37,7 +37,7 @@ _RESERVED: dict[int, int] = {}
 
 def domain_id_for(key: int) -> int:
     """
-    A ROS domain id in [10, 101] derived from an integer, e.g. a process id.
+    Derive a ROS domain id in [10, 101] from an integer, e.g. a process id.
 
     Parameters
     ----------
@@ -55,7 +55,7 @@ def domain_id_for(key: int) -> int:
 
 def reserve_domain_id(key: int | None = None) -> int:
     """
-    A domain id that no other process using this function holds, kept until this process exits.
+    Reserve a domain id that no other caller of this function holds, until this process exits.
 
     Starts at :func:`domain_id_for` of ``key`` (default: the process id) and takes
     the first domain whose lock file (``terrain_soil_ros_domain_<id>.lock`` in the
@@ -94,7 +94,7 @@ def reserve_domain_id(key: int | None = None) -> int:
 
 def loopback_env(domain_id: int, base: Mapping[str, str] | None = None) -> dict[str, str]:
     """
-    A process environment that confines ROS 2 to loopback in one domain.
+    Build a process environment that confines ROS 2 to loopback in one domain.
 
     Parameters
     ----------
@@ -150,7 +150,7 @@ def set_loopback_env(
 
 def loopback_env_missing(environ: Mapping[str, str] | None = None) -> str:
     """
-    The loopback variables missing from ``environ`` (default ``os.environ``), '' when set.
+    List the loopback variables missing from ``environ`` (default ``os.environ``), '' if none.
 
     A process that starts rclpy checks this first: without the loopback profile
     Fast DDS discovery goes out of every interface.

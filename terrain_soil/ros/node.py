@@ -119,11 +119,11 @@ class TerrainSoilNode(Node):
 
     # --- set-up helpers ------------------------------------------------------------------
     def _publisher(self, msg_type: Any, spec: TopicSpec, **names: str) -> Any:
-        """A publisher of one output of the topic config ({wheel} filled in)."""
+        """Create a publisher of one output of the topic config ({wheel} filled in)."""
         return self.create_publisher(msg_type, spec.name(**names), qos_profile(spec.qos))
 
     def _subscription(self, msg_type: Any, spec: TopicSpec, callback: Any) -> Any:
-        """A subscription of one input; its QoS may be overridden by parameters."""
+        """Create a subscription of one input; its QoS may be overridden by parameters."""
         return self.create_subscription(
             msg_type,
             spec.topic,
@@ -135,31 +135,31 @@ class TerrainSoilNode(Node):
     # --- properties for tests and tools --------------------------------------------------------
     @property
     def core(self) -> LoopCore:
-        """The loop core the node drives."""
+        """Return the loop core the node drives."""
         return self._core
 
     @property
     def model(self) -> TerrainModel:
-        """The terrain model the node steps."""
+        """Return the terrain model the node steps."""
         return self._core.model
 
     @property
     def tracker(self) -> InputTracker:
-        """The input tracker fed by the subscriptions."""
+        """Return the input tracker fed by the subscriptions."""
         return self._core.tracker
 
     @property
     def loop_stats(self) -> LoopStats:
-        """Timing and error counts of the update loop."""
+        """Return the timing and error counts of the update loop."""
         return self._stats
 
     @property
     def timer_period_s(self) -> float:
-        """Period of the current update timer [s]."""
+        """Return the period of the current update timer [s]."""
         return self._timer.timer_period_ns * 1e-9
 
     def soil_state_path(self) -> Path:
-        """The ``soil_state_file`` parameter, '~' expanded."""
+        """Return the ``soil_state_file`` parameter, '~' expanded."""
         return Path(self.get_parameter(_SOIL_STATE_FILE).value).expanduser()
 
     # --- parameters ---------------------------------------------------------------------
@@ -215,7 +215,6 @@ class TerrainSoilNode(Node):
         tick = self._core.tick(self.get_clock().now().nanoseconds)
         if tick is None:
             return
-        step_s = time.perf_counter() - started_s if tick.status is TickStatus.STEPPED else None
         if tick.status is TickStatus.CLOCK_RESET:
             self.get_logger().warn(
                 'node clock jumped back (simulator reset); soil and inputs reset'
@@ -226,7 +225,7 @@ class TerrainSoilNode(Node):
             self._warn_throttled('model_error', f'model step failed: {tick.error}')
         if tick.notice is not None:
             self.get_logger().error(tick.notice)
-        self._stats.record(tick, time.perf_counter() - started_s, step_s)
+        self._stats.record(tick, time.perf_counter() - started_s, tick.step_wall_s)
 
     def _publish(self, tick: Any) -> None:
         self._snapshot_pub.publish(tick.snapshot_msg(MESSAGE_TYPES))
@@ -299,7 +298,9 @@ class TerrainSoilNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """
-    Run the node until shutdown (``terrain_soil_node``, ``ros2 run terrain_soil terrain_soil_node``).
+    Run the node until shutdown: ``ros2 run terrain_soil terrain_soil_node``.
+
+    Entry point of the ``terrain_soil_node`` console script.
 
     Returns
     -------

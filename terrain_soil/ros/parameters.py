@@ -49,7 +49,7 @@ _ROS_TYPES = {
 
 def parameter_descriptor(spec: ParamSpec) -> ParameterDescriptor:
     """
-    The ROS parameter descriptor of one schema parameter.
+    Build the ROS parameter descriptor of one schema parameter.
 
     Parameters
     ----------
@@ -67,7 +67,7 @@ def parameter_descriptor(spec: ParamSpec) -> ParameterDescriptor:
     """
     descriptor = ParameterDescriptor(
         name=spec.name,
-        type=_ROS_TYPES[spec.type].value,
+        type=_ROS_TYPES[spec.value_type].value,
         description=spec.description,
         read_only=spec.structural,
     )
@@ -75,7 +75,7 @@ def parameter_descriptor(spec: ParamSpec) -> ParameterDescriptor:
     if spec.min_value is not None or spec.max_value is not None:
         low = -sys.float_info.max if spec.min_value is None else spec.min_value
         high = sys.float_info.max if spec.max_value is None else spec.max_value
-        if spec.type == 'integer':
+        if spec.value_type == 'integer':
             descriptor.integer_range = [
                 IntegerRange(from_value=int(low), to_value=int(high), step=1)
             ]
@@ -83,7 +83,7 @@ def parameter_descriptor(spec: ParamSpec) -> ParameterDescriptor:
             descriptor.floating_point_range = [
                 FloatingPointRange(from_value=float(low), to_value=float(high), step=0.0)
             ]
-        if spec.type.endswith('_array'):
+        if spec.value_type.endswith('_array'):
             constraints.append(f'every element in [{low:g}, {high:g}]')
     if spec.structural:
         constraints.append(_STRUCTURAL_TEXT)
@@ -92,12 +92,12 @@ def parameter_descriptor(spec: ParamSpec) -> ParameterDescriptor:
 
 
 def python_value(spec: ParamSpec, value: Any) -> Any:
-    """A parameter value in the Python type the schema validates (lists for arrays)."""
-    return list(value) if spec.type.endswith('_array') else value
+    """Convert a parameter value to the Python type the schema validates (lists for arrays)."""
+    return list(value) if spec.value_type.endswith('_array') else value
 
 
 def schema_changes(parameters: list[Parameter]) -> dict[str, Any]:
-    """The schema parameters among ``parameters``, as Python values (other names left out)."""
+    """Pick the schema parameters among ``parameters``, as Python values (others left out)."""
     return {
         p.name: python_value(SCHEMA_BY_NAME[p.name], p.value)
         for p in parameters
@@ -106,12 +106,14 @@ def schema_changes(parameters: list[Parameter]) -> dict[str, Any]:
 
 
 def _declare_error(spec: ParamSpec, value: Any, err: Exception) -> ParamError:
-    """A one-line, actionable ParamError for a value rclpy refused at declaration."""
+    """Build a one-line, actionable ParamError for a value rclpy refused at declaration."""
     if isinstance(err, InvalidParameterTypeException):
         hint = ''
-        if spec.type in ('double', 'double_array'):
+        if spec.value_type in ('double', 'double_array'):
             hint = '; write numbers with a decimal point (1.0, not 1)'
-        return ParamError(f'{spec.name}: {value!r} has the wrong type, expected {spec.type}{hint}')
+        return ParamError(
+            f'{spec.name}: {value!r} has the wrong type, expected {spec.value_type}{hint}'
+        )
     try:
         validate({spec.name: python_value(spec, value)})
     except ParamError as schema_err:

@@ -1,4 +1,4 @@
-"""rclpy QoS profiles from the topic config: the one place that turns a QosSpec into a QoSProfile."""
+"""rclpy QoS profiles from the topic config: the one place turning a QosSpec into a QoSProfile."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ __all__ = ['qos_profile']
 
 def qos_profile(spec: QosSpec) -> QoSProfile:
     """
-    The rclpy QoS profile of one ``qos:`` entry of ``msg_config/topics.yaml``.
+    Build the rclpy QoS profile of one ``qos:`` entry of ``msg_config/topics.yaml``.
 
     Parameters
     ----------

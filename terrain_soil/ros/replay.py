@@ -122,7 +122,7 @@ class SimTimeSidecar:
 
 def message_class(msgtype: str) -> type:
     """
-    The rclpy message class of a type name such as ``sensor_msgs/msg/JointState``.
+    Import the rclpy message class of a type name such as ``sensor_msgs/msg/JointState``.
 
     Raises
     ------
@@ -268,11 +268,11 @@ class OutputRecorder:
     def __post_init__(self) -> None:
         cfg = load_topic_config()
         self.topics: dict[str, str] = {
-            spec.topic: spec.type
+            spec.topic: spec.msg_type
             for spec in (cfg.wheel_snapshot, cfg.vehicle_totals, cfg.layout, cfg.soil_map)
         }
         for wheel in self.params.wheel_names:
-            self.topics[cfg.wheel_wrench.name(wheel=wheel)] = cfg.wheel_wrench.type
+            self.topics[cfg.wheel_wrench.name(wheel=wheel)] = cfg.wheel_wrench.msg_type
         self._lock = threading.Lock()
         for topic, msgtype in self.topics.items():
             self.messages[topic] = []
@@ -286,7 +286,7 @@ class OutputRecorder:
             )
         if self.record_poses:
             self.node.create_subscription(
-                message_class(cfg.odometry.type),
+                message_class(cfg.odometry.msg_type),
                 cfg.odometry.topic,
                 self._on_odometry,
                 _RELIABLE_DEEP,
@@ -332,7 +332,7 @@ class OutputRecorder:
 
 
 def build_parser() -> Any:
-    """The ``python -m terrain_soil.ros.replay`` argument parser."""
+    """Build the ``python -m terrain_soil.ros.replay`` argument parser."""
     import argparse
 
     p = argparse.ArgumentParser(
