@@ -25,6 +25,8 @@ setup(
         # ROS 2 Jazzy from PyPI wheels, for machines without a ROS installation.
         'ros': ['ros-jazzy-rclpy[fastrtps]', 'ros-jazzy-common-interfaces'],
         'tools': ['rosbags>=0.10', 'matplotlib'],
+        # terrain-soil-sweep (Ray), its results.parquet, and the calibration's optimizers.
+        'sweep': ['ray>=2.9', 'pyarrow', 'scipy'],
         # ROS's linters (test/test_flake8.py, test/test_pep257.py) and the flake8 plugins of
         # ament_flake8's configuration, which the wheel does not pull in.
         'test': [
@@ -58,6 +60,8 @@ setup(
             'terrain-soil-eval = terrain_soil.bag.cli:main',
             'terrain-soil-paper = terrain_soil.paper.cli:main',
             'terrain-soil-demo = terrain_soil.demo.run:main',
+            'terrain-soil-sweep = terrain_soil.sweep.cli:main',
+            'terrain-soil-calibrate = terrain_soil.sweep.calibrate_cli:main',
         ],
     },
 )

@@ -1,10 +1,11 @@
 """
 The package's layering, checked on its source: subpackages as floors, imports pointing down.
 
-physics (1) -> core (2) -> bridge (3) -> report (4) -> bag, ros (5) -> demo, paper (6).
-A module imports only from its own floor or lower; only ros/ and the demo vehicle
-import rclpy and ROS messages, only bag/ imports rosbags, only report/ imports
-matplotlib, and physics/ imports NumPy and nothing else of the package.
+physics (1) -> core (2) -> bridge (3) -> report (4) -> bag, ros (5) -> demo, paper,
+sweep (6). A module imports only from its own floor or lower; only ros/ and the demo
+vehicle import rclpy and ROS messages, only bag/ imports rosbags, only report/ imports
+matplotlib, only sweep/ imports Ray, pyarrow and SciPy, and physics/ imports NumPy and
+nothing else of the package.
 """
 
 from __future__ import annotations
@@ -26,7 +27,10 @@ FLOORS = {
     'ros': 5,
     'demo': 6,
     'paper': 6,
+    'sweep': 6,
 }
+# The sweep extra (Ray, Parquet, SciPy): imported by sweep/ only, so nothing else needs it.
+SWEEP_MODULES = ('ray', 'pyarrow', 'scipy')
 ROS_MODULES = (
     'rclpy',
     'builtin_interfaces',
@@ -106,6 +110,8 @@ def test_heavy_and_ros_imports_stay_in_their_layer(path: Path) -> None:
             assert own == 'bag', f'{rel} imports {module}'
         if top == 'matplotlib':
             assert own == 'report', f'{rel} imports {module}'
+        if top in SWEEP_MODULES:
+            assert own == 'sweep', f'{rel} imports {module}'
         if own == 'physics':
             assert (
                 top in ('numpy', 'terrain_soil', '__future__') or top in sys.stdlib_module_names

@@ -1,17 +1,24 @@
-"""The paper's Section 4 scenarios: hand-worked values, the paper's trends, and the command."""
+"""
+The paper's Section 4 scenarios: hand-worked values, the paper's trends, and the command.
+
+The sweeps also run through the sweep executor on one local Ray session with 2 workers,
+shared by the module (Ray takes seconds to start) and shut down after it.
+"""
 
 from __future__ import annotations
 
+from collections.abc import Iterator, Mapping
 import csv
 import dataclasses
 import math
+from typing import Any
 
 import numpy as np
 from numpy.testing import assert_allclose
 import pytest
 from terrain_soil import physics
 from terrain_soil.core.model import compaction_law
-from terrain_soil.core.params import TerrainParams
+from terrain_soil.core.params import ParamError, TerrainParams
 from terrain_soil.paper.bulldozing import longitudinal_onset_m
 from terrain_soil.paper.calibration import calibrate
 from terrain_soil.paper.cli import main
@@ -30,7 +37,16 @@ from terrain_soil.paper.settings import (
     SATURATIONS_PCT,
     SPEEDS_M_S,
 )
+from terrain_soil.paper.sweeps import (
+    element_task,
+    Execution,
+    history_of,
+    run_checked,
+    speed_sweep_tasks,
+)
 from terrain_soil.paper.table import PaperResults, RESULTS_FILE, run_paper, TABLE_FILE, TableRow
+from terrain_soil.sweep.executor import run_tasks, TaskFailure
+from terrain_soil.sweep.runner import start_ray
 
 PNG_SIGNATURE = b'\x89PNG\r\n\x1a\n'
 
@@ -80,6 +96,14 @@ def params() -> TerrainParams:
 @pytest.fixture(scope='module')
 def results(params) -> PaperResults:
     return run_paper(params)
+
+
+@pytest.fixture(scope='module')
+def ray_session() -> Iterator[Any]:
+    """Yield the module's local Ray session (2 workers), shut down after the module."""
+    ray = start_ray(None, 2)
+    yield ray
+    ray.shutdown()
 
 
 def _row(results: PaperResults, key: str) -> TableRow:
@@ -327,6 +351,83 @@ def test_calibration_rejects_implausible_densities(params):
     )
     assert only.score == math.inf
     assert only.max_final_density_g_cm3 > 1.0
+
+
+# --- the sweeps through the sweep executor -------------------------------------------
+def _assert_identical(a: Any, b: Any, where: str = 'result') -> None:
+    """Assert two plain results equal to the last digit: same keys, dtypes, shapes, bits."""
+    if isinstance(a, Mapping):
+        assert isinstance(b, Mapping) and list(a) == list(b), where
+        for key in a:
+            _assert_identical(a[key], b[key], f'{where}[{key!r}]')
+    else:
+        a, b = np.asarray(a), np.asarray(b)
+        assert a.dtype == b.dtype and a.shape == b.shape, where
+        assert a.tobytes() == b.tobytes(), where
+
+
+def test_the_speed_sweep_on_ray_equals_the_serial_run_exactly(params, results, ray_session):
+    """The paper's speed sweep as Ray tasks (2 workers) gives the serial histories bit for bit."""
+    tasks = speed_sweep_tasks(params)
+    assert [t['speed_m_s'] for t in tasks] == list(SPEEDS_M_S)
+    serial = run_tasks(element_task, tasks, serial=True)
+    finished: list[int] = []
+    on_ray = run_tasks(
+        element_task,
+        tasks,
+        serial=False,
+        workers=2,
+        on_result=lambda index, _result: finished.append(index),
+    )
+    assert ray_session.cluster_resources()['CPU'] == 2.0
+    assert sorted(finished) == list(range(len(tasks)))
+    assert len(on_ray) == len(serial) == len(SPEEDS_M_S)
+    for v, one, other in zip(SPEEDS_M_S, serial, on_ray, strict=True):
+        _assert_identical(one, other, f'{v} m/s')
+        # ... and both are what run_paper used.
+        _assert_identical(one, dataclasses.asdict(results.speed_histories[v]), f'{v} m/s')
+        _assert_identical(dataclasses.asdict(history_of(other)), other, f'{v} m/s rebuilt')
+
+
+def test_run_paper_on_ray_gives_the_serial_rows_and_sweeps(params, results, ray_session):
+    on_ray = run_paper(params, serial=False, workers=2)
+    assert on_ray.rows == results.rows
+    for name in ('lateral', 'sinkage'):
+        _assert_identical(
+            dataclasses.asdict(getattr(on_ray, name)), dataclasses.asdict(getattr(results, name))
+        )
+    for name in ('saturation_histories', 'speed_histories'):
+        for key, history in getattr(results, name).items():
+            _assert_identical(
+                dataclasses.asdict(getattr(on_ray, name)[key]), dataclasses.asdict(history)
+            )
+    _assert_identical(on_ray.longitudinal_power_w, results.longitudinal_power_w)
+    _assert_identical(on_ray.friction_power_w, results.friction_power_w)
+
+
+@pytest.mark.parametrize('serial', [True, False], ids=['serial', 'ray'])
+def test_a_failed_task_is_reported_then_raised(params, ray_session, serial):
+    tasks = [
+        {'params': dict(params.values), 'speed_m_s': 1.5},
+        {'params': dict(params.values), 'speed_m_s': 1.5, 'saturation_pct': 500.0},
+    ]
+    reported: dict[int, Any] = {}
+    ok, failure = run_tasks(
+        element_task, tasks, serial=serial, workers=2, on_result=reported.__setitem__
+    )
+    assert reported == {0: ok, 1: failure}
+    assert not isinstance(ok, TaskFailure)
+    assert isinstance(failure, TaskFailure)
+    assert isinstance(failure.error, ParamError) and isinstance(failure.cause, ParamError)
+    assert failure.reason.startswith('ParamError: soil.saturation_pct = 500.0 is above')
+    assert '\n' not in failure.reason and 'File ' not in failure.reason
+    with pytest.raises(ParamError, match='soil.saturation_pct'):
+        run_checked(element_task, tasks, Execution(serial, workers=2))
+
+
+def test_no_task_starts_no_ray():
+    """Ray is not started for no task: start_ray would refuse 0 workers."""
+    assert run_tasks(element_task, [], serial=False, workers=0) == []
 
 
 # --- the command ---------------------------------------------------------------------

@@ -43,11 +43,12 @@ def test_ci_runs_the_readme_test_command():
     assert block, "README.md lost its 'Two commands' section"
     assert re.search(r'^\./scripts/test\b', block.group(1), re.M), block.group(1)
     ci = _commands(ROOT / '.ci' / 'run')
-    # .ci/run installs through scripts/bootstrap (the [ros,tools,test] extras: the lint
-    # tests' ament_flake8 and ament_pep257 too), then runs the README's command on its
-    # own, and exits with its status unless the loopback check fails.
-    assert 'source scripts/bootstrap || exit 1' in ci
-    assert '-e "$root[ros,tools,test]"' in (ROOT / 'scripts' / 'bootstrap').read_text()
+    # .ci/run installs through scripts/bootstrap with the test and sweep extras (the lint
+    # tests' ament_flake8 and ament_pep257, Ray for the sweep tests), then runs the README's
+    # command on its own, and exits with its status unless the loopback check fails.
+    extras = 'export TERRAIN_SOIL_EXTRAS="ros,tools,test,sweep"'
+    assert ci.index(extras) < ci.index('source scripts/bootstrap || exit 1')
+    assert '-e "$root[$all]"' in (ROOT / 'scripts' / 'bootstrap').read_text()
     runs = [i for i, line in enumerate(ci) if line in ('bash scripts/test', './scripts/test')]
     assert len(runs) == 1, ci
     assert ci.index('set +e') < runs[0]
@@ -56,6 +57,7 @@ def test_ci_runs_the_readme_test_command():
     assert not any(re.match(r'status=(?!\$\?)', line) for line in ci), ci
     # scripts/test runs every test in test/ (the linters' too) and fails on pytest's 5.
     test = _commands(ROOT / 'scripts' / 'test')
+    assert test.index(extras) < test.index('source "$root/scripts/bootstrap" || exit 1')
     assert 'python -m pytest test/ -q -p no:cacheprovider "$@"' in test
     assert 'if [ "$status" -eq 5 ]; then' in test
 
@@ -69,7 +71,8 @@ def test_scripts_test_fails_when_pytest_runs_no_test(tmp_path):
     python.write_text(f'#!/bin/sh\nexec {shlex.quote(sys.executable)} "$@"\n')
     python.chmod(0o755)
     packaging = (ROOT / 'setup.py').read_bytes() + (ROOT / 'package.xml').read_bytes()
-    (venv / '.terrain_soil_installed').write_text(hashlib.sha256(packaging).hexdigest() + '\n')
+    stamp = hashlib.sha256(packaging).hexdigest() + ' ros,sweep,test,tools\n'
+    (venv / '.terrain_soil_installed').write_text(stamp)
     run = subprocess.run(
         ['bash', str(ROOT / 'scripts' / 'test'), '-k', 'no_such_test_name_xyz'],
         cwd=tmp_path,

@@ -13,6 +13,9 @@ equation to :mod:`terrain_soil.physics` or the grid model
   bulldozing of one tire (Figs. 9-14);
 - :mod:`~terrain_soil.paper.resistance`: the incumbent semi-empirical motion
   resistance beside the grid model's;
+- :mod:`~terrain_soil.paper.sweeps`: the speed, moisture, radius and friction-angle
+  sweeps as tasks of the sweep executor (:mod:`terrain_soil.sweep.executor`), in
+  this process or on Ray;
 - :mod:`~terrain_soil.paper.rows`: the rows of that table, one builder per
   part of Section 4, read off the scenario results;
 - :mod:`~terrain_soil.paper.table`: every scenario run, and the table of each
@@ -21,7 +24,7 @@ equation to :mod:`terrain_soil.physics` or the grid model
 - :mod:`~terrain_soil.paper.figures`: one PNG per figure, drawn by
   :mod:`terrain_soil.report.plots`;
 - :mod:`~terrain_soil.paper.cli`: ``terrain-soil-paper OUT_DIR [--params YAML]
-  [--calibrate]``.
+  [--calibrate] [--ray [--address ADDR] [--workers N]]``.
 
 The readings chosen for the paper's ambiguous percentages are documented in
 ``docs/paper_reproduction.md``.

@@ -3,7 +3,8 @@ Calibration of the four free parameters against the paper's single-element resul
 
 A coarse grid search (:func:`calibrate`) of the tire deflection and the
 compression index, preconsolidation stress and saturation slope of Eq. 3,
-none of which the paper gives, against its Section 4.1 numbers, with its
+none of which the paper gives, against its Section 4.1 numbers, one task of the
+sweep executor per deflection (:func:`deflection_candidates`), with its
 CSV writer and one-line summary for ``terrain-soil-paper OUT --calibrate``.
 The box and the result are documented in ``docs/paper_reproduction.md``.
 """
@@ -15,6 +16,7 @@ import csv
 import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from terrain_soil.core.model import compaction_law
@@ -32,6 +34,7 @@ from terrain_soil.paper.settings import (
     SATURATIONS_PCT,
     SPEEDS_M_S,
 )
+from terrain_soil.paper.sweeps import Execution, run_checked
 
 __all__ = [
     'CALIBRATION_FILE',
@@ -39,6 +42,7 @@ __all__ = [
     'CalibrationCandidate',
     'RISE_RATIO_LIMIT',
     'calibrate',
+    'deflection_candidates',
     'describe_candidate',
     'write_calibration',
 ]
@@ -128,6 +132,9 @@ def calibrate(
     targets_pct: Mapping[str, float] = CALIBRATION_TARGETS_PCT,
     max_density_g_cm3: float = PLAUSIBLE_DENSITY_G_CM3,
     rise_ratio_limit: float = RISE_RATIO_LIMIT,
+    serial: bool = True,
+    address: str | None = None,
+    workers: int | None = None,
 ) -> list[CalibrationCandidate]:
     """
     Search a coarse grid of the four free parameters against the paper's Section 4.1 numbers.
@@ -140,7 +147,9 @@ def calibrate(
     ``(model / paper - 1)^2``. Candidates score ``inf`` where the largest final
     density exceeds ``max_density_g_cm3``, or where at some speed the density
     rise of a pass is more than ``rise_ratio_limit`` times the previous one's
-    (the paper's trend of a rise decreasing pass by pass).
+    (the paper's trend of a rise decreasing pass by pass). Each deflection is
+    one task of the sweep executor (:func:`deflection_candidates`), run in this
+    process by default or on Ray, with the same result.
 
     Parameters
     ----------
@@ -160,21 +169,95 @@ def calibrate(
         Plausibility limit of the final density [g/cm^3].
     rise_ratio_limit : float, default 0.95
         Largest accepted ratio of a pass's density rise to the previous one's [-].
+    serial : bool, default True
+        Run the tasks in this process; False runs them as Ray tasks.
+    address : str, optional
+        Ray cluster address; a local Ray session on 127.0.0.1 when None.
+    workers : int, optional
+        Parallel tasks of a local Ray session; all cores when None.
 
     Returns
     -------
     list of CalibrationCandidate
         Every grid point, best (lowest score) first.
 
+    Raises
+    ------
+    SweepError
+        With ``serial`` False, when Ray is not installed or cannot start.
+
     """
     params = TerrainParams.from_mapping() if params is None else params
+    grids = {
+        'compression_indices_g_cm3': [float(c) for c in compression_indices_g_cm3],
+        'preconsolidation_stresses_kpa': [float(sk) for sk in preconsolidation_stresses_kpa],
+        'saturation_slopes_g_cm3': [float(st) for st in saturation_slopes_g_cm3],
+    }
+    tasks = [
+        {
+            'params': dict(params.values),
+            'deflection_m': float(deflection),
+            **grids,
+            'targets_pct': dict(targets_pct),
+            'max_density_g_cm3': max_density_g_cm3,
+            'rise_ratio_limit': rise_ratio_limit,
+        }
+        for deflection in deflections_m
+    ]
+    execution = Execution(serial, address=address, workers=workers)
+    candidates = [
+        CalibrationCandidate(**plain)
+        for plains in run_checked(deflection_candidates, tasks, execution)
+        for plain in plains
+    ]
+    candidates.sort(key=lambda cand: cand.score)
+    return candidates
+
+
+def deflection_candidates(
+    params: Mapping[str, Any],
+    deflection_m: float,
+    compression_indices_g_cm3: Sequence[float],
+    preconsolidation_stresses_kpa: Sequence[float],
+    saturation_slopes_g_cm3: Sequence[float],
+    targets_pct: Mapping[str, float],
+    max_density_g_cm3: float,
+    rise_ratio_limit: float,
+) -> list[dict[str, Any]]:
+    """
+    Score every grid point of the search at one tire deflection (one task of :func:`calibrate`).
+
+    Parameters
+    ----------
+    params : Mapping
+        Flat ``name -> value`` schema mapping of everything else.
+    deflection_m : float
+        ``vehicle.tire_deflection_m`` [m].
+    compression_indices_g_cm3 : sequence of float
+        Grid of ``soil.compression_index_g_cm3`` [g/cm^3].
+    preconsolidation_stresses_kpa : sequence of float
+        Grid of ``soil.preconsolidation_stress_kpa`` [kPa].
+    saturation_slopes_g_cm3 : sequence of float
+        Grid of ``soil.saturation_slope_g_cm3`` [g/cm^3].
+    targets_pct : Mapping
+        Paper values of the targets [%].
+    max_density_g_cm3 : float
+        Plausibility limit of the final density [g/cm^3].
+    rise_ratio_limit : float
+        Largest accepted ratio of a pass's density rise to the previous one's [-].
+
+    Returns
+    -------
+    list of dict
+        The fields of one :class:`CalibrationCandidate` per grid point, in grid order.
+
+    """
     c_grid = np.asarray(compression_indices_g_cm3, dtype=float)[:, None, None]
     sk_grid = np.asarray(preconsolidation_stresses_kpa, dtype=float)[None, :, None]
     st_grid = np.asarray(saturation_slopes_g_cm3, dtype=float)[None, None, :]
     shape = np.broadcast_shapes(c_grid.shape, sk_grid.shape, st_grid.shape)
     v0, v1, v2 = SPEEDS_M_S
     s0, s1, s2 = SATURATIONS_PCT
-    candidates: list[CalibrationCandidate] = []
 
     def run(p: TerrainParams, speed: float) -> ElementPasses:
         law = dataclasses.replace(
@@ -185,61 +268,54 @@ def calibrate(
         )
         return element_passes(p, speed, law=law)
 
-    for deflection in deflections_m:
-        base = params.replace({'vehicle.tire_deflection_m': float(deflection)})
-        by_speed = {v: run(base, v) for v in SPEEDS_M_S}
-        by_saturation = {
-            s: run(base.replace({'soil.saturation_pct': s}), SATURATION_SPEED_M_S)
-            for s in (s0, s2)
+    base = TerrainParams.from_mapping(params).replace(
+        {'vehicle.tire_deflection_m': float(deflection_m)}
+    )
+    by_speed = {v: run(base, v) for v in SPEEDS_M_S}
+    by_saturation = {
+        s: run(base.replace({'soil.saturation_pct': s}), SATURATION_SPEED_M_S) for s in (s0, s2)
+    }
+    if SATURATION_SPEED_M_S in by_speed and base['soil.saturation_pct'] == s1:
+        by_saturation[s1] = by_speed[SATURATION_SPEED_M_S]
+    else:
+        by_saturation[s1] = run(base.replace({'soil.saturation_pct': s1}), SATURATION_SPEED_M_S)
+    stats = pass_statistics(by_speed[ELEMENT_SPEED_M_S])
+    final = {v: h.final_density_kg_m3 for v, h in by_speed.items()}
+    final_sat = {s: h.final_density_kg_m3 for s, h in by_saturation.items()}
+    metrics = {
+        'density_change_growth_pct': stats.density_change_growth_pct,
+        'peak_power_drop_pct': stats.peak_power_drop_pct,
+        'final_density_change_3_pct': relative_change_pct(final[v1], final[v0]),
+        'final_density_change_6_pct': relative_change_pct(final[v2], final[v0]),
+        'final_density_change_s50_pct': relative_change_pct(final_sat[s1], final_sat[s0]),
+        'final_density_change_s70_pct': relative_change_pct(final_sat[s2], final_sat[s0]),
+        'density_rise_relative_pct': stats.density_rise_relative_pct,
+    }
+    metrics = {k: np.broadcast_to(m, shape) for k, m in metrics.items()}
+    score = sum((metrics[k] / target - 1.0) ** 2 for k, target in targets_pct.items())
+    max_final = np.max(
+        [np.broadcast_to(f, shape) for f in (*final.values(), *final_sat.values())], axis=0
+    )
+    rise_ratio = np.max(
+        [np.broadcast_to(pass_statistics(h).largest_rise_ratio, shape) for h in by_speed.values()],
+        axis=0,
+    )
+    plausible = max_final / KG_M3_PER_G_CM3 <= max_density_g_cm3
+    feasible = plausible & (rise_ratio <= rise_ratio_limit)
+    score = np.where(feasible, score, np.inf)
+    return [
+        {
+            'tire_deflection_m': float(deflection_m),
+            'compression_index_g_cm3': float(c_grid[idx[0], 0, 0]),
+            'preconsolidation_stress_kpa': float(sk_grid[0, idx[1], 0]),
+            'saturation_slope_g_cm3': float(st_grid[0, 0, idx[2]]),
+            'score': float(score[idx]),
+            'metrics_pct': {k: float(m[idx]) for k, m in metrics.items()},
+            'max_final_density_g_cm3': float(max_final[idx]) / KG_M3_PER_G_CM3,
+            'largest_rise_ratio': float(rise_ratio[idx]),
         }
-        if SATURATION_SPEED_M_S in by_speed and base['soil.saturation_pct'] == s1:
-            by_saturation[s1] = by_speed[SATURATION_SPEED_M_S]
-        else:
-            by_saturation[s1] = run(
-                base.replace({'soil.saturation_pct': s1}), SATURATION_SPEED_M_S
-            )
-        stats = pass_statistics(by_speed[ELEMENT_SPEED_M_S])
-        final = {v: h.final_density_kg_m3 for v, h in by_speed.items()}
-        final_sat = {s: h.final_density_kg_m3 for s, h in by_saturation.items()}
-        metrics = {
-            'density_change_growth_pct': stats.density_change_growth_pct,
-            'peak_power_drop_pct': stats.peak_power_drop_pct,
-            'final_density_change_3_pct': relative_change_pct(final[v1], final[v0]),
-            'final_density_change_6_pct': relative_change_pct(final[v2], final[v0]),
-            'final_density_change_s50_pct': relative_change_pct(final_sat[s1], final_sat[s0]),
-            'final_density_change_s70_pct': relative_change_pct(final_sat[s2], final_sat[s0]),
-            'density_rise_relative_pct': stats.density_rise_relative_pct,
-        }
-        metrics = {k: np.broadcast_to(m, shape) for k, m in metrics.items()}
-        score = sum((metrics[k] / target - 1.0) ** 2 for k, target in targets_pct.items())
-        max_final = np.max(
-            [np.broadcast_to(f, shape) for f in (*final.values(), *final_sat.values())], axis=0
-        )
-        rise_ratio = np.max(
-            [
-                np.broadcast_to(pass_statistics(h).largest_rise_ratio, shape)
-                for h in by_speed.values()
-            ],
-            axis=0,
-        )
-        plausible = max_final / KG_M3_PER_G_CM3 <= max_density_g_cm3
-        feasible = plausible & (rise_ratio <= rise_ratio_limit)
-        score = np.where(feasible, score, np.inf)
-        for idx in np.ndindex(shape):
-            candidates.append(
-                CalibrationCandidate(
-                    tire_deflection_m=float(deflection),
-                    compression_index_g_cm3=float(c_grid[idx[0], 0, 0]),
-                    preconsolidation_stress_kpa=float(sk_grid[0, idx[1], 0]),
-                    saturation_slope_g_cm3=float(st_grid[0, 0, idx[2]]),
-                    score=float(score[idx]),
-                    metrics_pct={k: float(m[idx]) for k, m in metrics.items()},
-                    max_final_density_g_cm3=float(max_final[idx]) / KG_M3_PER_G_CM3,
-                    largest_rise_ratio=float(rise_ratio[idx]),
-                )
-            )
-    candidates.sort(key=lambda cand: cand.score)
-    return candidates
+        for idx in np.ndindex(shape)
+    ]
 
 
 def write_calibration(path: str | Path, candidates: Sequence[CalibrationCandidate]) -> None:

@@ -1,16 +1,19 @@
 """
-The command ``terrain-soil-paper OUT_DIR [--params YAML] [--calibrate]``.
+The command ``terrain-soil-paper OUT_DIR [--params YAML] [--calibrate] [--ray]``.
 
 Writes the table of each number the paper reports beside the model's
 (``paper_table.md``), the same rows as CSV (``paper_results.csv``) and one PNG
 per figure; with ``--calibrate``, runs the search of the free parameters
-instead and writes ``calibration.csv``.
+instead and writes ``calibration.csv``. The sweeps (and the search) run as
+tasks of the sweep executor, in this process or, with ``--ray [--address ADDR]
+[--workers N]``, as Ray tasks; the files are the same either way.
 """
 
 from __future__ import annotations
 
 import argparse
 from collections.abc import Callable, Sequence
+import importlib.util
 from pathlib import Path
 import sys
 import time
@@ -24,6 +27,7 @@ from terrain_soil.paper.calibration import (
 )
 from terrain_soil.paper.figures import write_figures
 from terrain_soil.paper.table import PaperResults, RESULTS_FILE, run_paper, TABLE_FILE, write_table
+from terrain_soil.sweep.errors import EXIT_INTERRUPTED, INSTALL_HINT, SweepError
 
 __all__ = ['build_parser', 'main', 'write_outputs']
 
@@ -84,12 +88,32 @@ def build_parser() -> argparse.ArgumentParser:
         help="search the free parameters against the paper's Fig. 5-8 numbers, "
         'print the best and write calibration.csv, instead of the figures',
     )
+    parser.add_argument(
+        '--ray',
+        action='store_true',
+        help='run the sweeps (or the search) as Ray tasks instead of in this process; '
+        'the files are the same',
+    )
+    parser.add_argument(
+        '--address',
+        metavar='ADDR',
+        default=None,
+        help='with --ray: address of a running Ray cluster (`ray start --head` prints it); '
+        'default: a local Ray session on 127.0.0.1',
+    )
+    parser.add_argument(
+        '--workers',
+        metavar='N',
+        type=int,
+        default=None,
+        help='with --ray: tasks run in parallel by the local session (default: all cores)',
+    )
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """
-    Console entry point ``terrain-soil-paper OUT_DIR [--params YAML] [--calibrate]``.
+    Console entry point ``terrain-soil-paper OUT_DIR [--params YAML] [--calibrate] [--ray]``.
 
     Parameters
     ----------
@@ -99,10 +123,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     Returns
     -------
     int
-        0 on success, 2 on an unusable parameter file or output directory.
+        0 on success, 2 on an unusable parameter file, output directory or Ray
+        option, 130 after Ctrl-C.
 
     """
     args = build_parser().parse_args([str(a) for a in (sys.argv[1:] if argv is None else argv)])
+    refused = _refused_options(args)
+    if refused:
+        _fail(refused)
+        return 2
+    where = {'serial': not args.ray, 'address': args.address, 'workers': args.workers}
     start = time.perf_counter()
 
     def progress(message: str) -> None:
@@ -114,7 +144,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
         args.out_dir.mkdir(parents=True, exist_ok=True)
         if args.calibrate:
-            candidates = calibrate(params)
+            candidates = calibrate(params, **where)
             write_calibration(args.out_dir / CALIBRATION_FILE, candidates)
             for rank, cand in enumerate(candidates[:10], start=1):
                 print(f'{rank:2d}. {describe_candidate(cand)}')
@@ -122,7 +152,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             print('best: ' + ', '.join(f'{k} = {v:g}' for k, v in best.items()))
             progress(f'wrote {CALIBRATION_FILE}')
             return 0
-        results = run_paper(params, progress=progress)
+        results = run_paper(params, progress=progress, **where)
         write_outputs(results, args.out_dir, progress=progress)
     except ParamError as err:
         _fail(str(err))
@@ -130,7 +160,24 @@ def main(argv: Sequence[str] | None = None) -> int:
     except OSError as err:
         _fail(f'cannot write to {args.out_dir}: {err}')
         return 2
+    except SweepError as err:
+        _fail(str(err))
+        return 2
+    except KeyboardInterrupt:
+        _fail('interrupted')
+        return EXIT_INTERRUPTED
     return 0
+
+
+def _refused_options(args: argparse.Namespace) -> str:
+    """Return why the Ray options cannot be used, or an empty string."""
+    if not args.ray and (args.address is not None or args.workers is not None):
+        return '--address and --workers need --ray'
+    if args.workers is not None and args.workers < 1:
+        return f'--workers must be a positive integer, got {args.workers}'
+    if args.ray and importlib.util.find_spec('ray') is None:
+        return f'Ray is not installed; install it with {INSTALL_HINT}, or run without --ray'
+    return ''
 
 
 def _fail(message: str) -> None:

@@ -3,7 +3,8 @@ The paper's Section 4 numbers beside the model's: every scenario run, and the ta
 
 :func:`run_paper` runs the single element (:mod:`terrain_soil.paper.element`),
 the lateral and longitudinal bulldozing sweeps
-(:mod:`terrain_soil.paper.bulldozing`) and the motion resistance comparison
+(:mod:`terrain_soil.paper.bulldozing`), both as tasks of the sweep executor
+(:mod:`terrain_soil.paper.sweeps`), and the motion resistance comparison
 (:mod:`terrain_soil.paper.resistance`) at the paper's conditions
 (:mod:`terrain_soil.paper.settings`), and reads off one :class:`TableRow` per
 number the paper reports with the builders of :mod:`terrain_soil.paper.rows`.
@@ -27,13 +28,8 @@ from pathlib import Path
 
 from numpy.typing import NDArray
 from terrain_soil.core.params import TerrainParams
-from terrain_soil.paper.bulldozing import (
-    lateral_sinkage_sweep,
-    lateral_sweep,
-    LateralSweep,
-    longitudinal_bulldozing_power_w,
-)
-from terrain_soil.paper.element import element_history, ElementHistory, pass_statistics
+from terrain_soil.paper.bulldozing import LateralSweep
+from terrain_soil.paper.element import ElementHistory, pass_statistics
 from terrain_soil.paper.resistance import motion_resistance_comparison
 from terrain_soil.paper.rows import (
     element_rows,
@@ -42,19 +38,8 @@ from terrain_soil.paper.rows import (
     resistance_rows,
     TableRow,
 )
-from terrain_soil.paper.settings import (
-    ELEMENT_SPEED_M_S,
-    FRICTION_ANGLES_DEG,
-    LATERAL_SINKAGE_M,
-    RUT_DEPTHS_M,
-    SATURATION_SPEED_M_S,
-    SATURATIONS_PCT,
-    SENSITIVITY_SPEED_M_S,
-    SINKAGE_SWEEP_RADIUS_M,
-    SINKAGE_SWEEP_SPEED_M_S,
-    SPEEDS_M_S,
-    TURN_RADII_M,
-)
+from terrain_soil.paper.settings import ELEMENT_SPEED_M_S
+from terrain_soil.paper.sweeps import Execution, run_sweeps
 
 __all__ = [
     'PaperResults',
@@ -115,9 +100,16 @@ def run_paper(
     params: TerrainParams | None = None,
     *,
     progress: Callable[[str], None] = lambda _msg: None,
+    serial: bool = True,
+    address: str | None = None,
+    workers: int | None = None,
 ) -> PaperResults:
     """
     Run every scenario of the paper's Section 4 and build the comparison table.
+
+    The speed, moisture, radius and friction-angle sweeps run as tasks of the
+    sweep executor (:func:`terrain_soil.paper.sweeps.run_sweeps`), in this
+    process by default or on Ray; the results are the same to the last digit.
 
     Parameters
     ----------
@@ -125,35 +117,30 @@ def run_paper(
         Defaults to the schema defaults (Stryker on CL soil).
     progress : callable, optional
         Called with a one-line message as each scenario finishes.
+    serial : bool, default True
+        Run the sweeps' tasks in this process; False runs them as Ray tasks.
+    address : str, optional
+        Ray cluster address; a local Ray session on 127.0.0.1 when None.
+    workers : int, optional
+        Parallel tasks of a local Ray session; all cores when None.
 
     Returns
     -------
     PaperResults
 
+    Raises
+    ------
+    SweepError
+        With ``serial`` False, when Ray is not installed or cannot start.
+
     """
     params = TerrainParams.from_mapping() if params is None else params
-    speed_histories = {v: element_history(params, v) for v in SPEEDS_M_S}
-    progress('single element at 1.5, 3 and 6 m/s (Figs. 5-7)')
-    saturation_histories = {
-        s: element_history(params.replace({'soil.saturation_pct': s}), SATURATION_SPEED_M_S)
-        for s in SATURATIONS_PCT
-    }
-    progress('single element at S = 30, 50, 70 % (Fig. 8)')
-    lateral = lateral_sweep(params, SPEEDS_M_S, TURN_RADII_M, LATERAL_SINKAGE_M)
-    sinkage = lateral_sinkage_sweep(
-        params, SINKAGE_SWEEP_SPEED_M_S, SINKAGE_SWEEP_RADIUS_M, RUT_DEPTHS_M
+    sweeps = run_sweeps(
+        params, Execution(serial, address=address, workers=workers), progress=progress
     )
-    progress('lateral bulldozing (Figs. 9-12)')
-    longitudinal = {
-        v: longitudinal_bulldozing_power_w(params, RUT_DEPTHS_M, v) for v in SPEEDS_M_S
-    }
-    friction = {
-        phi: longitudinal_bulldozing_power_w(
-            params, RUT_DEPTHS_M, SENSITIVITY_SPEED_M_S, friction_angle_deg=phi
-        )
-        for phi in FRICTION_ANGLES_DEG
-    }
-    progress('longitudinal bulldozing (Figs. 13-14)')
+    speed_histories, saturation_histories = sweeps.speed_histories, sweeps.saturation_histories
+    lateral, sinkage = sweeps.lateral, sweeps.sinkage
+    longitudinal, friction = sweeps.longitudinal_power_w, sweeps.friction_power_w
     resistance = motion_resistance_comparison(params)
     progress('motion resistance: semi-empirical VTI and the grid model')
 
