@@ -35,9 +35,6 @@ from terrain_soil.sweep.calibrate_cli import main
 from terrain_soil.sweep.measured import QUANTITIES
 from terrain_soil.sweep.runner import evaluate_case, start_ray
 
-pytest.importorskip('ray')
-pytest.importorskip('scipy')
-
 SCENARIO = 'circle_r10_v3'
 PC = 'soil.preconsolidation_stress_kpa'
 K = 'soil.shear_modulus_m'

@@ -27,14 +27,14 @@ from typing import Any
 import rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from terrain_soil.bag.errors import BagEvalError
 from terrain_soil.bag.reader import bag_topics, iter_messages, select_topics
 from terrain_soil.bag.writer import OutputBagWriter
-from terrain_soil.bridge.topics import load_topic_config
+from terrain_soil.bridge.topics import load_topic_config, QosSpec
 from terrain_soil.core.params import TerrainParams
 from terrain_soil.ros.env import loopback_env_missing
+from terrain_soil.ros.qos import qos_profile
 
 __all__ = [
     'OutputRecorder',
@@ -45,18 +45,9 @@ __all__ = [
     'wait_for_subscribers',
 ]
 
-_RELIABLE_DEEP = QoSProfile(
-    depth=1000,
-    history=HistoryPolicy.KEEP_LAST,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
-)
-_LATCHED = QoSProfile(
-    depth=1,
-    history=HistoryPolicy.KEEP_LAST,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-)
+# Replaying and recording keep every message: reliable, with a deep queue.
+_RELIABLE_DEEP = qos_profile(QosSpec('reliable', 'keep_last', 1000, 'volatile'))
+_LATCHED = qos_profile(QosSpec('reliable', 'keep_last', 1, 'transient_local'))
 
 
 class ReplayError(RuntimeError):
