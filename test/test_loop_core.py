@@ -11,9 +11,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from node_harness import running
 import numpy as np
 import pytest
-from ros_test_utils import fresh_context, OutputCollector, spin_for, spin_until, Vehicle
+from ros_test_utils import spin_for, spin_until
 from scripted_stryker import CircleDrive, drive_messages
 from terrain_soil.bridge.input_messages import joint_state_msg, odometry_msg
 from terrain_soil.bridge.loop import LoopCore, TickStatus, wrench_wheels
@@ -80,31 +81,18 @@ def _write_input_bag(path: Path, inputs: list[tuple[int, str, str, object]]) -> 
 
 
 def test_node_and_evaluator_send_the_same_messages_tick_for_tick(tmp_path: Path) -> None:
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.parameter import Parameter
     from terrain_soil.bag.evaluate import evaluate_bag
     from terrain_soil.bag.reader import read_output_bag
     from terrain_soil.bag.typestore import jazzy_typestore, message_types
-    from terrain_soil.ros.node import TerrainSoilNode
 
     params = TerrainParams.from_mapping(VALUES)
     topics = load_topic_config()
     drive = CircleDrive(speed_m_s=4.0, radius_m=12.0)
     n_ticks = 120
     bag_types = message_types(jazzy_typestore())
-    context = fresh_context()
-    node = tester = executor = None
-    inputs: list[tuple[int, str, str, bytes]] = []
-    try:
-        overrides = [Parameter(k, value=v) for k, v in {**VALUES, 'use_sim_time': True}.items()]
-        node = TerrainSoilNode(context=context, parameter_overrides=overrides)
-        tester = rclpy.create_node('tick_tester', context=context)
-        executor = SingleThreadedExecutor(context=context)
-        executor.add_node(node)
-        executor.add_node(tester)
-        collector = OutputCollector(tester, params.wheel_names)
-        vehicle = Vehicle(tester, params, drive)
+    inputs: list[tuple[int, str, str, object]] = []
+    with running({**VALUES, 'use_sim_time': True}, drive=drive) as h:
+        node, executor, vehicle = h.node, h.executor, h.vehicle
         spin_until(
             executor,
             lambda: (
@@ -160,28 +148,20 @@ def test_node_and_evaluator_send_the_same_messages_tick_for_tick(tmp_path: Path)
             spin_until(executor, lambda: node.core.ticks == k + 1, 5.0, f'tick {k}')
         spin_until(
             executor,
-            lambda: len(collector.out.snapshots) == len(collector.out.totals) == n_ticks,
+            lambda: len(h.out.snapshots) == len(h.out.totals) == n_ticks,
             5.0,
             'the last snapshots and totals',
         )
         spin_until(
             executor,
             lambda: (
-                sum(map(len, collector.out.wrenches.values()))
-                == len(params.wheel_names) * n_ticks // 2
+                sum(map(len, h.out.wrenches.values())) == len(params.wheel_names) * n_ticks // 2
             ),
             5.0,
             'the last wrenches',
         )
         spin_for(executor, 0.3)
-        live = collector.out
-    finally:
-        if executor is not None:
-            executor.shutdown()
-        for n in (node, tester):
-            if n is not None:
-                n.destroy_node()
-        rclpy.try_shutdown(context=context)
+        live = h.out
 
     bag = tmp_path / 'inputs'
     _write_input_bag(bag, inputs)

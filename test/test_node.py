@@ -1,43 +1,32 @@
 """
-In-process tests of the terrain_soil node.
+In-process tests of the terrain_soil node: parameters, outputs, inputs, services.
 
-The node runs in the test process (``parameter_overrides``, or ``--params-file``
-through the context's arguments, as rclpy's own tests do); a second node in the
-same context plays the vehicle and listens to the outputs, over real DDS on
-loopback. Every wait has a deadline.
+Each test runs the node in this process beside a test node that drives it and listens
+(:func:`node_harness.running`).
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterator
-from contextlib import contextmanager
-from dataclasses import dataclass
 import math
 from pathlib import Path
 from typing import Any
 
+from node_harness import FAST, running
 import numpy as np
 from numpy.testing import assert_allclose
 import pytest
 from rcl_interfaces.msg import ParameterType
-import rclpy
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
 from rclpy.parameter import Parameter
 from ros_test_utils import (
-    fresh_context,
     OutputCollector,
     Outputs,
     PARAMS_FILE,
     spin_for,
     spin_until,
-    trigger,
-    Vehicle,
 )
 from scripted_stryker import joint_state_msg, odometry_msg
-from std_srvs.srv import Trigger
 from terrain_soil.bridge.messages import layout_yaml, snapshot_layout
-from terrain_soil.bridge.topics import load_topic_config, TopicConfig
+from terrain_soil.bridge.topics import load_topic_config
 from terrain_soil.core.model import ModelError, TerrainModel
 from terrain_soil.core.params import (
     default_values,
@@ -48,85 +37,9 @@ from terrain_soil.core.params import (
     TerrainParams,
 )
 from terrain_soil.core.results import WHEEL_FIELDS
-from terrain_soil.ros.node import TerrainSoilNode
 import yaml
 
-# A coarse grid keeps the model step near 1 ms, so the tests stay cheap; results
-# at this grid are within 1 % of the 5 cm grid on the circle drive.
-FAST = {'grid.resolution_m': 0.1}
 DEFAULTS = default_values()
-
-
-@dataclass
-class Harness:
-    """The node under test, the test's own node, their executor and what was published."""
-
-    node: TerrainSoilNode
-    tester: Node
-    executor: SingleThreadedExecutor
-    vehicle: Vehicle
-    out: Outputs
-
-    def set_parameters(self, **values: Any) -> list[Any]:
-        """Set parameters of the node by name (dots as '__')."""
-        return self.node.set_parameters(
-            [Parameter(k.replace('__', '.'), value=v) for k, v in values.items()]
-        )
-
-    def trigger(self, service: str) -> Trigger.Response:
-        """Call one of the node's Trigger services."""
-        return trigger(self.executor, self.tester, service)
-
-    def wait_ticks(self, n: int, timeout_s: float = 10.0) -> None:
-        """Spin until the node has ticked ``n`` more times."""
-        target = self.node.loop_stats.ticks + n
-        spin_until(
-            self.executor, lambda: self.node.loop_stats.ticks >= target, timeout_s, f'{n} ticks'
-        )
-
-    def wait_diagnostics(self, timeout_s: float = 5.0) -> None:
-        """Spin until a new diagnostics message arrives."""
-        count = len(self.out.diagnostics)
-        spin_until(
-            self.executor, lambda: len(self.out.diagnostics) > count, timeout_s, 'diagnostics'
-        )
-
-
-@contextmanager
-def running(
-    overrides: dict[str, Any] | None = None,
-    *,
-    args: list[str] | None = None,
-    topic_config: TopicConfig | None = None,
-    pose_topic: str = '',
-    pose_offset_xy: tuple[float, float] = (0.0, 0.0),
-) -> Iterator[Harness]:
-    """Run the node with ``FAST`` plus ``overrides`` in a context of its own, and a test node."""
-    context = fresh_context(args)
-    values = {**FAST, **(overrides or {})}
-    node = tester = executor = None
-    try:
-        node = TerrainSoilNode(
-            context=context,
-            topic_config=topic_config,
-            parameter_overrides=[Parameter(k, value=v) for k, v in values.items()],
-        )
-        tester = rclpy.create_node('tester', context=context)
-        executor = SingleThreadedExecutor(context=context)
-        executor.add_node(node)
-        executor.add_node(tester)
-        collector = OutputCollector(tester, node.model.wheel_names)
-        vehicle = Vehicle(
-            tester, node.model.params, pose_topic=pose_topic, pose_offset_xy=pose_offset_xy
-        )
-        yield Harness(node, tester, executor, vehicle, collector.out)
-    finally:
-        if executor is not None:
-            executor.shutdown()
-        for n in (node, tester):
-            if n is not None:
-                n.destroy_node()
-        rclpy.try_shutdown(context=context)
 
 
 def _finite(out: Outputs) -> bool:
