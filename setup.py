@@ -15,7 +15,6 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config', glob('config/*.yaml')),
-        ('share/' + package_name + '/config/soils', glob('config/soils/*.yaml')),
         ('share/' + package_name + '/msg_config', glob('msg_config/*')),
         ('share/' + package_name + '/launch', glob('launch/*.py')),
     ],

@@ -17,6 +17,10 @@ terrain_soil:
     stale_input_timeout_s: 0.5
     # Odometry speeds above this are rejected as absurd [m/s]
     max_plausible_speed_m_s: 40.0
+    # Wheel spin rates above this (either way) are rejected as absurd: 200 rad/s is 100 m/s at the Stryker rim, 20 m/s on a 0.1 m robot wheel [rad/s]
+    max_plausible_spin_rad_s: 200.0
+    # Odometry yaw rates above this (either way) are rejected as absurd; 10 rad/s is a skid-steer robot spinning on the spot [rad/s]
+    max_plausible_yaw_rate_rad_s: 10.0
     # Soil state file written by ~/save_soil and read by ~/load_soil; '~' is expanded [path]
     soil_state_file: "~/.ros/terrain_soil_state.npz"
     vehicle:

@@ -36,7 +36,9 @@ from terrain_soil.core.params import (
     SCHEMA,
     TerrainParams,
 )
-from terrain_soil.core.results import WHEEL_FIELDS
+from terrain_soil.core.results import MECHANISMS, WHEEL_FIELDS
+from terrain_soil.ros import node as node_module
+from terrain_soil.ros.parameters import coerce_numbers
 import yaml
 
 DEFAULTS = default_values()
@@ -46,6 +48,41 @@ def _finite(out: Outputs) -> bool:
     return all(
         np.all(np.isfinite(s.table)) and math.isfinite(s.time_s) for s in out.snapshots
     ) and all(np.all(np.isfinite(t)) for t in out.totals)
+
+
+# --- the command line ---------------------------------------------------------------------------
+@pytest.mark.parametrize(
+    'args',
+    [
+        ['terrain_soil_node', '--help'],
+        ['terrain_soil_node', '-h'],
+        ['terrain_soil_node', '--ros-args', '-p', 'update_rate_hz:=50.0', '--', '--help'],
+    ],
+)
+def test_help_prints_the_usage_without_starting_rclpy(
+    args: list[str], monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    def no_init(**kwargs: Any) -> None:
+        raise AssertionError('rclpy.init was called')
+
+    monkeypatch.setattr(node_module.rclpy, 'init', no_init)
+    assert node_module.main(args) == 0
+    usage = capsys.readouterr().out
+    for text in ('--ros-args', '--params-file', '-p name:=value', 'core.params --markdown'):
+        assert text in usage
+
+
+def test_ros_args_still_go_to_rclpy(monkeypatch: pytest.MonkeyPatch) -> None:
+    seen: list[Any] = []
+
+    def init(**kwargs: Any) -> None:
+        seen.append(kwargs.get('args'))
+        raise RuntimeError('stop here, at /rcl/arguments.c')
+
+    monkeypatch.setattr(node_module.rclpy, 'init', init)
+    args = ['terrain_soil_node', '--ros-args', '-p', 'soil_state_file:=--help']
+    assert node_module.main(args) == 2
+    assert seen == [args]
 
 
 # --- parameters ------------------------------------------------------------------------------
@@ -104,7 +141,8 @@ def test_shipped_params_file_gives_the_schema_defaults() -> None:
     ('overrides', 'names'),
     [
         ({'soil.friction_angle_deg': 95.0}, ['soil.friction_angle_deg', '60']),
-        ({'soil.cohesion_kpa': 27}, ['soil.cohesion_kpa', '1.0, not 1']),
+        ({'soil.cohesion_kpa': True}, ['soil.cohesion_kpa', 'double']),
+        ({'soil.cohesion_kpa': 'soft'}, ['soil.cohesion_kpa', 'double']),
         ({'wrench_rate_hz': 500.0}, ['wrench_rate_hz', 'update_rate_hz']),
         ({'vehicle.wheel_x_m': [0.0] * 3}, ['vehicle.wheel_x_m', '8']),
         ({'soil.cohesion_kp': 27.0}, ['soil.cohesion_kp']),
@@ -149,6 +187,8 @@ def test_accepted_set_takes_effect_on_the_next_tick_and_keeps_the_ruts() -> None
         ('grid.resolution_m', 0.05, 'read-only'),
         ('vehicle.wheel_names', ['a'], 'read-only'),
         ('soil.cohesion_kpa', 'soft', 'type'),
+        ('soil.cohesion_kpa', True, 'type'),
+        ('vehicle.wheel_x_m', ['a'] * 8, 'read-only'),
         ('soil_state_file', '', 'soil_state_file'),
     ],
 )
@@ -163,6 +203,63 @@ def test_rejected_set_changes_nothing(name: str, value: Any, reason: str) -> Non
         after = {spec.name: h.node.get_parameter(spec.name).value for spec in SCHEMA}
         assert after == before
         assert dict(h.node.model.params.values) == before_model
+
+
+def test_integers_for_doubles_are_taken_at_start_up() -> None:
+    ints = {'update_rate_hz': 500, 'wrench_rate_hz': 50, 'soil.cohesion_kpa': 27}
+    with running(ints) as h:
+        for name, value in ints.items():
+            param = h.node.get_parameter(name)
+            assert param.type_ is Parameter.Type.DOUBLE and param.value == float(value), name
+            assert h.node.model.params[name] == float(value)
+        assert h.node.timer_period_s == pytest.approx(1.0 / 500.0)
+        assert h.node.describe_parameter('update_rate_hz').type == ParameterType.PARAMETER_DOUBLE
+
+
+def test_integers_for_doubles_from_the_command_line(tmp_path: Path) -> None:
+    path = tmp_path / 'params.yaml'
+    path.write_text(
+        'terrain_soil:\n  ros__parameters:\n    soil:\n      cohesion_kpa: 9\n'
+        '    vehicle:\n      wheel_x_m: [2, 2, 1, 1, -1, -1, -2, -2]\n'
+    )
+    args = ['terrain_soil_node', '--ros-args', '--params-file', str(path)]
+    with running(args=[*args, '-p', 'update_rate_hz:=200']) as h:
+        assert h.node.get_parameter('soil.cohesion_kpa').value == 9.0
+        assert h.node.get_parameter('update_rate_hz').type_ is Parameter.Type.DOUBLE
+        assert h.node.timer_period_s == pytest.approx(1.0 / 200.0)
+        wheel_x = h.node.get_parameter('vehicle.wheel_x_m')
+        assert wheel_x.type_ is Parameter.Type.DOUBLE_ARRAY
+        assert list(wheel_x.value) == [2.0, 2.0, 1.0, 1.0, -1.0, -1.0, -2.0, -2.0]
+        assert h.node.model.params['vehicle.wheel_x_m'] == list(wheel_x.value)
+
+
+def test_pre_set_coercion_touches_integers_of_double_parameters_only() -> None:
+    given = [
+        Parameter('grid.layer_bottoms_m', value=[1, 2]),
+        Parameter('update_rate_hz', value=True),
+        Parameter('soil.cohesion_kpa', value='soft'),
+        Parameter('grid.tile_cells', value=64),
+        Parameter('use_sim_time', value=False),
+    ]
+    coerced = coerce_numbers(given)
+    assert coerced[0].type_ is Parameter.Type.DOUBLE_ARRAY
+    assert list(coerced[0].value) == [1.0, 2.0]
+    assert [p.type_ for p in coerced[1:]] == [p.type_ for p in given[1:]]
+
+
+def test_integer_set_of_a_double_is_taken_as_a_double() -> None:
+    with running({'wrench_rate_hz': 50.0}) as h:
+        (result,) = h.node.set_parameters([Parameter('update_rate_hz', value=250)])
+        assert result.successful, result.reason
+        param = h.node.get_parameter('update_rate_hz')
+        assert param.type_ is Parameter.Type.DOUBLE and param.value == 250.0
+        assert h.node.timer_period_s == pytest.approx(0.004)
+        assert h.node.describe_parameter('update_rate_hz').type == ParameterType.PARAMETER_DOUBLE
+        (result,) = h.node.set_parameters([Parameter('grid.tile_cells', value=64.0)])
+        assert not result.successful
+        (result,) = h.node.set_parameters([Parameter('update_rate_hz', value=5000)])
+        assert not result.successful and 'update_rate_hz' in result.reason
+        assert h.node.get_parameter('update_rate_hz').value == 250.0
 
 
 def test_parameters_it_does_not_own_pass() -> None:
@@ -398,6 +495,62 @@ def test_save_reset_load_restores_the_ruts_exactly(tmp_path: Path) -> None:
         loaded = h.node.model.grid.columns()
         for key in saved:
             np.testing.assert_array_equal(loaded[key], saved[key])
+
+
+def test_load_restores_the_model_time_energies_and_sinkage(tmp_path: Path) -> None:
+    state = tmp_path / 'soil.npz'
+    with running({'soil_state_file': str(state), 'stale_input_timeout_s': 0.1}) as h:
+        h.vehicle.drive_for(h.executor, 0.8)
+        spin_for(h.executor, 0.3)
+        model = h.node.model
+        saved = model.zero_result()
+        assert saved.time_s > 0.3 and saved.total_energy_j > 0.0
+        assert saved.energy_by_mechanism_j.shape == (len(model.wheel_names), len(MECHANISMS))
+        assert h.trigger('save_soil').success
+        assert h.trigger('reset_soil').success
+        assert model.time_s == 0.0 and model.zero_result().total_energy_j == 0.0
+        response = h.trigger('load_soil')
+        assert response.success, response.message
+        loaded = model.zero_result()
+        assert loaded.time_s == saved.time_s
+        np.testing.assert_array_equal(loaded.energy_by_mechanism_j, saved.energy_by_mechanism_j)
+        np.testing.assert_array_equal(loaded.sinkage_m, saved.sinkage_m)
+        assert loaded.total_energy_j == saved.total_energy_j
+
+
+def test_old_state_file_restores_the_soil_only(tmp_path: Path) -> None:
+    state = tmp_path / 'soil.npz'
+    with running({'soil_state_file': str(state), 'stale_input_timeout_s': 0.1}) as h:
+        h.vehicle.drive_for(h.executor, 0.8)
+        spin_for(h.executor, 0.3)
+        model = h.node.model
+        # What save_state wrote before the model's fields were added: the grid alone.
+        model.grid.save(state, model.time_s, model.params['soil.time_constant_s'])
+        saved = model.grid.columns()
+        assert h.trigger('reset_soil').success
+        response = h.trigger('load_soil')
+        assert response.success, response.message
+        assert 'model time and energies' in response.message
+        assert model.time_s == 0.0
+        np.testing.assert_array_equal(model.grid.columns()['rut_depth_m'], saved['rut_depth_m'])
+
+
+def test_state_of_another_wheel_set_is_refused(tmp_path: Path) -> None:
+    state = tmp_path / 'soil.npz'
+    TerrainModel(
+        {
+            **FAST,
+            'vehicle.wheel_names': ['a', 'b'],
+            'vehicle.spin_joint_names': ['a_joint', 'b_joint'],
+            'vehicle.steer_joint_names': ['', ''],
+            'vehicle.wheel_x_m': [0.0, 0.0],
+            'vehicle.wheel_y_m': [1.0, -1.0],
+        }
+    ).save_state(state)
+    with running({'soil_state_file': str(state)}) as h:
+        response = h.trigger('load_soil')
+        assert not response.success
+        assert 'wheel' in response.message and str(state) in response.message
 
 
 @pytest.mark.parametrize('content', [None, b'not a state file', 'other_grid'])

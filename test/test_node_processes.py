@@ -16,7 +16,9 @@ from dataclasses import dataclass
 import math
 import os
 from pathlib import Path
+import signal
 import sys
+import time
 from typing import Any
 
 import numpy as np
@@ -183,7 +185,7 @@ def _valid(remote: Remote) -> list[Any]:
     ('text', 'name'),
     [
         ('soil:\n      friction_angle_deg: 95.0', 'soil.friction_angle_deg'),
-        ('soil:\n      cohesion_kpa: 27', 'soil.cohesion_kpa'),
+        ('soil:\n      cohesion_kpa: soft', 'soil.cohesion_kpa'),
         ('update_rate_hz: 100.0\n    wrench_rate_hz: 400.0', 'wrench_rate_hz'),
     ],
 )
@@ -199,6 +201,37 @@ def test_invalid_params_file_exits_2_with_one_line(tmp_path: Path, text: str, na
     assert len(lines) == 1, lines
     assert 'Traceback' not in stderr
     assert name in lines[0] and 'FATAL' in lines[0]
+
+
+@pytest.mark.parametrize('flag', ['--help', '-h'])
+def test_help_prints_the_usage_and_exits_0(flag: str) -> None:
+    proc = start_process([str(NODE_EXECUTABLE), flag], os.environ)
+    assert proc.wait(20.0) == 0
+    stdout, stderr = proc.stop()
+    assert '--params-file' in stdout and 'python -m terrain_soil.core.params --markdown' in stdout
+    assert 'Traceback' not in stderr and 'wheels at' not in stdout + stderr
+
+
+def test_repeated_interrupts_while_driving_exit_cleanly() -> None:
+    # ros2 launch forwards a second SIGINT while the node is shutting down.
+    for _ in range(3):
+        proc = start_process(NODE_ARGS, os.environ)
+        script = _drive_in_another_process(20.0)
+        try:
+            deadline = time.monotonic() + 30.0
+            while 'wheels at' not in ''.join(proc.output()) and time.monotonic() < deadline:
+                time.sleep(0.05)
+            time.sleep(1.5)
+            assert proc.alive, proc.output()[1][-2000:]
+            proc.popen.send_signal(signal.SIGINT)
+            time.sleep(0.05)
+            proc.popen.send_signal(signal.SIGINT)
+            code = proc.wait(20.0)
+        finally:
+            _, stderr = proc.stop()
+            script.stop()
+        assert code == 0, stderr[-2000:]
+        assert 'Traceback' not in stderr, stderr[-2000:]
 
 
 # --- the circle drive against the model ----------------------------------------------------------
@@ -277,6 +310,16 @@ def test_parameters_set_from_another_process(remote: Remote) -> None:
             (result,) = remote.set_parameters(**values)
             assert not result.successful and why in result.reason
         assert remote.get_parameter('update_rate_hz') == 100.0
+
+        # As `ros2 param set /terrain_soil update_rate_hz 80` sends it: an integer.
+        (result,) = remote.set_parameters(update_rate_hz=80)
+        assert result.successful, result.reason
+        assert remote.get_parameter('update_rate_hz') == 80.0
+        assert isinstance(remote.get_parameter('update_rate_hz'), float)
+        (result,) = remote.set_parameters(update_rate_hz=True)
+        assert not result.successful and 'Wrong parameter type' in result.reason
+        (result,) = remote.set_parameters(update_rate_hz=100)
+        assert result.successful, result.reason
 
         # The service sets one parameter after the other: lower the wrench rate first.
         results = remote.set_parameters(wrench_rate_hz=50.0, update_rate_hz=50.0)

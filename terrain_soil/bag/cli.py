@@ -15,7 +15,11 @@ import sys
 
 from terrain_soil.bag.errors import BagEvalError, EXIT_REFUSED
 from terrain_soil.bag.evaluate import evaluate_bag
-from terrain_soil.core.params import ParamError, TerrainParams
+from terrain_soil.bridge.loop import CLOCK_RESET_POLICIES
+from terrain_soil.core.params import ParamError, TerrainParams, yaml_overrides
+
+#: Exit code after SIGINT (Ctrl-C), as a shell reports it: 128 + 2.
+EXIT_INTERRUPTED = 130
 
 __all__ = ['build_parser', 'main']
 
@@ -29,7 +33,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument('bag', type=Path, help='rosbag2 folder (with metadata.yaml)')
     p.add_argument('--params', type=Path, required=True, help='ROS 2 parameters file (YAML)')
-    p.add_argument('--out', type=Path, required=True, help='output folder')
+    p.add_argument(
+        '--out',
+        required=True,
+        help='output folder: new, empty, or a previous result of this tool (with --force)',
+    )
+    p.add_argument(
+        '--force', action='store_true', help='replace a previous result of this tool in --out'
+    )
     p.add_argument(
         '--rate-hz',
         type=float,
@@ -44,14 +55,27 @@ def build_parser() -> argparse.ArgumentParser:
         help='geometry_msgs/msg/PoseStamped topic that overrides the odometry pose (e.g. UTM)',
     )
     p.add_argument('--no-plots', action='store_true', help='skip the PNG figures')
+    p.add_argument(
+        '--on-clock-reset',
+        choices=CLOCK_RESET_POLICIES,
+        default='reset',
+        help='when input stamps jump back (a simulator reset): reset the soil and energies '
+        '(default), or keep them and take the jump as a new time origin of the inputs',
+    )
     return p
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run ``terrain-soil-eval``; 0 on success, 2 for a bag or option it refuses."""
+    """Run ``terrain-soil-eval``; 0 on success, 2 for a bag or option it refuses, 130 on SIGINT."""
     args = build_parser().parse_args(argv)
     try:
         params = TerrainParams.from_yaml(args.params)
+        if not yaml_overrides(args.params):
+            print(
+                f'note: {args.params} sets no parameters: using the schema defaults '
+                '(the Stryker on CL soil)',
+                file=sys.stderr,
+            )
         result = evaluate_bag(
             args.bag,
             params,
@@ -62,10 +86,15 @@ def main(argv: Sequence[str] | None = None) -> int:
             pose_topic=args.pose_topic,
             progress=sys.stderr,
             plots=not args.no_plots,
+            force=args.force,
+            on_clock_reset=args.on_clock_reset,
         )
     except (BagEvalError, ParamError) as err:
         print(f'terrain-soil-eval: error: {err}', file=sys.stderr)
         return EXIT_REFUSED
+    except KeyboardInterrupt:
+        print('terrain-soil-eval: interrupted; no new outputs written', file=sys.stderr)
+        return EXIT_INTERRUPTED
     for note in result.summary['notes']:
         print(f'note: {note}', file=sys.stderr)
     s = result.summary

@@ -21,14 +21,25 @@ the output folder it writes:
 Every output is a function of the bag and the parameters only (no wall-clock
 values, fixed PNG metadata), so two runs give identical bytes. A bag that
 cannot be evaluated is refused with a :class:`~terrain_soil.bag.errors.BagEvalError`.
+
+It never destroys what the user owns (:func:`check_out_dir`): a folder holding
+anything it did not write is refused, and so is one around, inside or equal to the
+input bag; its own previous result (``summary.json`` with ``"tool": "terrain-soil-eval"``)
+is replaced only with ``force``. Everything is first written into a temporary folder
+inside the output folder and renamed into place only when whole, so that a full disk,
+a kill or an interrupt leaves the previous result or none.
 """
 
 from __future__ import annotations
 
+import contextlib
 from dataclasses import dataclass
+import json
 import math
 import multiprocessing
+import os
 from pathlib import Path
+import shutil
 import time
 from typing import Any, TextIO
 
@@ -39,10 +50,157 @@ from terrain_soil.bridge.loop import LoopCore, TickStatus
 from terrain_soil.bridge.topics import load_topic_config
 from terrain_soil.core.params import TerrainParams
 from terrain_soil.report.log import ResultLog
-from terrain_soil.report.outputs import write_outputs
+from terrain_soil.report.outputs import PLOT_NAMES, write_outputs
 from terrain_soil.report.summary import summarize
 
-__all__ = ['EvalResult', 'evaluate_bag']
+__all__ = ['RESULT_NAMES', 'TOOL', 'EvalResult', 'check_out_dir', 'evaluate_bag']
+
+#: The ``tool`` of the summary.json this tool writes: the marker of its results.
+TOOL = 'terrain-soil-eval'
+#: Everything a result of this tool holds.
+RESULT_NAMES = (OUTPUT_BAG_NAME, 'wheels.csv', 'summary.json', *PLOT_NAMES)
+# The temporary folder a run writes into (and a killed run may leave behind).
+_STAGE_PREFIX = '.terrain-soil-eval-tmp-'
+# What the output bag folder holds (the MCAP file is named after the folder).
+_BAG_FILES = ('metadata.yaml', f'{OUTPUT_BAG_NAME}.mcap')
+
+
+# --- the output folder ----------------------------------------------------------------
+def _shown(names: list[str]) -> str:
+    return ', '.join(names[:5]) + (', ...' if len(names) > 5 else '')
+
+
+def _is_ours(summary_path: Path) -> bool:
+    """Tell whether ``summary_path`` is a summary.json this tool wrote."""
+    try:
+        document = json.loads(summary_path.read_text())
+    except (OSError, ValueError):
+        return False
+    return isinstance(document, dict) and document.get('tool') == TOOL
+
+
+def _within(path: Path, folder: Path) -> bool:
+    return path == folder or folder in path.parents
+
+
+def _looks_like_bag(path: Path) -> bool:
+    """Tell whether ``path`` is a folder the reader would take for a rosbag2."""
+    return path.is_dir() and (
+        (path / 'metadata.yaml').is_file() or any(path.glob('*.mcap')) or any(path.glob('*.db3'))
+    )
+
+
+def check_out_dir(bag: str | Path, out_dir: str | Path, *, force: bool = False) -> None:
+    """
+    Refuse an output folder whose writing would destroy something, touching nothing.
+
+    Parameters
+    ----------
+    bag : str or Path
+        The input bag.
+    out_dir : str or Path
+        The output folder; it need not exist. An empty string is refused (it would
+        mean the working directory).
+    force : bool, default False
+        Allow replacing a previous result of this tool.
+
+    Raises
+    ------
+    BagEvalError
+        When ``out_dir`` is empty, is or is inside the input bag, holds the input bag,
+        is not a folder, holds anything this tool did not write, or holds a previous
+        result and ``force`` is False.
+
+    """
+    if not str(out_dir).strip():
+        raise BagEvalError('--out is empty; give an output folder')
+    out = Path(out_dir)
+    where, real_bag = out.resolve(), Path(bag).resolve()
+    # A folder that is no bag is left to the reader, which says what it holds.
+    is_bag = _looks_like_bag(real_bag)
+    if is_bag and _within(where, real_bag):
+        raise BagEvalError(
+            f'--out {out} is the input bag {bag} or inside it; choose a folder outside the bag'
+        )
+    if is_bag and _within(real_bag, where):
+        raise BagEvalError(
+            f'the input bag {bag} is inside --out {out}; choose a folder that does not hold it'
+        )
+    if not out.exists():
+        return
+    if not out.is_dir():
+        raise BagEvalError(f'--out {out} exists and is not a folder; give a folder')
+    try:
+        entries = sorted(os.listdir(out))
+        bag_entries = (
+            sorted(os.listdir(out / OUTPUT_BAG_NAME))
+            if (out / OUTPUT_BAG_NAME).is_dir()
+            else list(_BAG_FILES)
+        )
+    except OSError as err:
+        raise BagEvalError(f'--out {out} cannot be read: {err.strerror or err}') from None
+    foreign = [n for n in entries if n not in RESULT_NAMES and not n.startswith(_STAGE_PREFIX)]
+    foreign += [f'{OUTPUT_BAG_NAME}/{n}' for n in bag_entries if n not in _BAG_FILES]
+    if (out / OUTPUT_BAG_NAME).exists() and not (out / OUTPUT_BAG_NAME).is_dir():
+        foreign.append(OUTPUT_BAG_NAME)
+    if foreign:
+        raise BagEvalError(
+            f'--out {out} holds files terrain-soil-eval did not write ({_shown(foreign)}); '
+            'choose an empty or new folder'
+        )
+    if not entries:
+        return
+    if not _is_ours(out / 'summary.json'):
+        raise BagEvalError(
+            f'--out {out} holds {_shown(entries)}, which terrain-soil-eval did not write '
+            '(no summary.json of it); choose an empty or new folder'
+        )
+    if not force:
+        raise BagEvalError(
+            f'--out {out} holds a previous result of terrain-soil-eval; pass --force to replace it'
+        )
+
+
+def _make_out_dir(out: Path) -> bool:
+    """Create ``out`` when missing; True when it was created."""
+    if out.is_dir():
+        return False
+    try:
+        out.mkdir(parents=True)
+    except OSError as err:
+        raise BagEvalError(f'--out {out} cannot be created: {err.strerror or err}') from None
+    return True
+
+
+def _commit(stage: Path, out: Path) -> None:
+    """
+    Move a whole result from ``stage`` into ``out``, replacing a previous one.
+
+    Renames only (no writing), so nothing here needs disk space; summary.json, the
+    marker, goes last. Files of the previous result this one lacks (the plots of a run
+    with plots) and temporary folders of killed runs are removed.
+    """
+    bag = out / OUTPUT_BAG_NAME
+    aside = stage / f'previous-{OUTPUT_BAG_NAME}'
+    if bag.exists():
+        # A folder cannot be replaced by a rename: the previous bag is moved aside.
+        os.rename(bag, aside)
+    try:
+        os.rename(stage / OUTPUT_BAG_NAME, bag)
+    except BaseException:
+        if aside.exists():
+            os.rename(aside, bag)
+        raise
+    written = set(os.listdir(stage))
+    for name in sorted(written - {'summary.json'}) + ['summary.json']:
+        if name in RESULT_NAMES:
+            os.replace(stage / name, out / name)
+    for name in RESULT_NAMES:
+        if name != OUTPUT_BAG_NAME and name not in written:
+            (out / name).unlink(missing_ok=True)
+    for name in os.listdir(out):
+        if name.startswith(_STAGE_PREFIX) and out / name != stage:
+            shutil.rmtree(out / name, ignore_errors=True)
 
 
 # --- the evaluation -------------------------------------------------------------------
@@ -122,6 +280,8 @@ def evaluate_bag(
     pose_topic: str | None = None,
     progress: TextIO | None = None,
     plots: bool = True,
+    force: bool = False,
+    on_clock_reset: str = 'reset',
 ) -> EvalResult:
     """
     Evaluate a bag and write every output into ``out_dir``.
@@ -133,7 +293,7 @@ def evaluate_bag(
     params : TerrainParams
         Vehicle, soil, grid and rates.
     out_dir : str or Path
-        Output folder (created).
+        Output folder (created), checked by :func:`check_out_dir` before anything is read.
     rate_hz : float, optional
         Step rate; ``update_rate_hz`` of the parameters when omitted [Hz].
     joint_topic, odom_topic, pose_topic : str, optional
@@ -142,6 +302,11 @@ def evaluate_bag(
         Stream for the progress bar, drawn only when it is a terminal.
     plots : bool, default True
         Draw the PNG figures.
+    force : bool, default False
+        Replace a previous result of this tool in ``out_dir``.
+    on_clock_reset : {'reset', 'keep'}, default 'reset'
+        What input stamps that jump back do to the soil (see
+        :class:`~terrain_soil.bridge.loop.LoopCore`).
 
     Returns
     -------
@@ -150,9 +315,11 @@ def evaluate_bag(
     Raises
     ------
     BagEvalError
-        For a bag or option that cannot be evaluated.
+        For a bag or option that cannot be evaluated, an output folder it refuses, or
+        outputs that cannot be written (the folder then holds the previous result or none).
 
     """
+    check_out_dir(bag, out_dir, force=force)
     rate = float(params['update_rate_hz'] if rate_hz is None else rate_hz)
     if not (math.isfinite(rate) and rate > 0.0):
         raise BagEvalError(f'--rate-hz must be a positive number, got {rate_hz!r}')
@@ -172,7 +339,44 @@ def evaluate_bag(
         )
     n_ticks = n_steps + 1
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    created = _make_out_dir(out)
+    stage = out / f'{_STAGE_PREFIX}{os.getpid()}'
+    try:
+        shutil.rmtree(stage, ignore_errors=True)
+        stage.mkdir()
+        result = _evaluate_into(
+            stage, inputs, params, rate, n_ticks, progress, plots, bag, wall0, on_clock_reset
+        )
+        _commit(stage, out)
+    except OSError as err:
+        raise BagEvalError(
+            f'writing the outputs into {out} failed: {err.strerror or err}; it holds the '
+            'previous result or none'
+        ) from None
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+        if created:
+            with contextlib.suppress(OSError):
+                out.rmdir()  # only when empty: a failed first run leaves no folder
+    result.files = [out / p.name for p in result.files]
+    return result
+
+
+def _evaluate_into(
+    stage: Path,
+    inputs: BagInputs,
+    params: TerrainParams,
+    rate: float,
+    n_ticks: int,
+    progress: TextIO | None,
+    plots: bool,
+    bag: str | Path,
+    wall0: float,
+    on_clock_reset: str,
+) -> EvalResult:
+    """Run the loop over the bag's inputs and write every output into ``stage``."""
+    start_ns, end_ns = inputs.start_ns, inputs.end_ns
+    step_ns = 1e9 / rate
     log = ResultLog(params.wheel_names)
     # The output bag is written in a forked child where the platform can fork.
     writer_class = (
@@ -180,9 +384,12 @@ def evaluate_bag(
         if 'fork' in multiprocessing.get_all_start_methods()
         else OutputBagWriter
     )
-    writer = writer_class(out / OUTPUT_BAG_NAME, params)
-    core = LoopCore(params, load_topic_config(), writer.types, rate_hz=rate)
+    writer = writer_class(stage / OUTPUT_BAG_NAME, params)
+    core = LoopCore(
+        params, load_topic_config(), writer.types, rate_hz=rate, on_clock_reset=on_clock_reset
+    )
     take = {'joint': core.take_joint_state, 'odom': core.take_odometry, 'pose': core.take_pose}
+    core.tracker.stamps_are_receive_times = inputs.stamps_from_receive_time
     stale_timeout = params['stale_input_timeout_s']
     bar = _Progress(n_ticks, progress)
     model_errors = 0
@@ -223,10 +430,17 @@ def evaluate_bag(
         inputs.notes.append(f'joint states: ignored non-wheel joints {ignored}')
     if tracker.integrating_twist:
         inputs.notes.append('odometry: pose is zero or frozen; integrated the twist')
+    if core.input_reset_log:
+        inputs.notes.append(core.input_reset_note(start_ns))
     if all(log.stale):
+        cause = (
+            'joint states have no velocity for the wheel joints'
+            if tracker.counts.get('missing_velocity') and tracker.missing_wheels()
+            else "check the bag's stamps"
+        )
         inputs.notes.append(
             f'every step had stale or missing inputs (older than {stale_timeout:g} s): '
-            "zero forces throughout; check the bag's stamps"
+            f'zero forces throughout; {cause}'
         )
     if tracker.counts:
         counted = ', '.join(f'{kind} {n}' for kind, n in sorted(tracker.counts.items()))
@@ -248,10 +462,11 @@ def evaluate_bag(
         'model_resets': core.input_resets,
         'model_errors': model_errors,
         'notes': inputs.notes,
+        'tool': TOOL,
     }
     summary = summarize(
         log, duration_s=duration_s, rate_hz=rate, rejections=tracker.counts, extra=extra
     )
-    files = write_outputs(out, log, summary, model if plots else None, title=Path(bag).name)
-    files.insert(0, out / OUTPUT_BAG_NAME)
+    files = write_outputs(stage, log, summary, model if plots else None, title=Path(bag).name)
+    files.insert(0, stage / OUTPUT_BAG_NAME)
     return EvalResult(log, summary, files, wall_loop, n_ticks, duration_s)

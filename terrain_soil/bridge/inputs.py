@@ -17,7 +17,10 @@ from terrain_soil.bridge.messages import yaw_from_quaternion
 from terrain_soil.core.params import TerrainParams
 from terrain_soil.core.vehicle import wheel_states_from_vehicle, WheelStates
 
-__all__ = ['InputStatus', 'InputTracker', 'Rejection']
+__all__ = ['MAX_STEER_RAD', 'InputStatus', 'InputTracker', 'Rejection']
+
+#: Steer angles beyond a quarter turn either way are rejected: no steering turns further [rad].
+MAX_STEER_RAD = 0.5 * math.pi
 
 
 class InputStatus(enum.Enum):
@@ -60,7 +63,8 @@ class InputTracker:
 
     Feed it JointState, Odometry and (optionally) PoseStamped messages in
     arrival order; ask it for the wheel states at a time. It checks for NaN and
-    Inf, out-of-order and duplicate stamps, absurd speeds, and a clock that
+    Inf, out-of-order and duplicate stamps, absurd speeds, spin rates, steer
+    angles and yaw rates, and a clock that
     jumps back by more than ``reset_jump_s`` (a simulator reset: the tracker
     clears itself and reports it, and the caller resets the model). When the
     odometry pose is absent (all zero) or frozen while the twist says the
@@ -73,17 +77,31 @@ class InputTracker:
         Wheel and joint names, wheel positions.
     max_speed_m_s : float
         Odometry speeds above this are rejected [m/s].
+    max_spin_rad_s : float, default 200.0
+        Wheel spin rates above this, either way, are rejected [rad/s].
+    max_yaw_rate_rad_s : float, default 10.0
+        Odometry yaw rates above this, either way, are rejected [rad/s].
     reset_jump_s : float, default 1.0
         A stamp this far behind the previous one of its stream means the clock was reset [s].
+    stamps_are_receive_times : bool, default False
+        The stamps given are receive times (a bag whose header stamps are in another
+        clock). A bag reader yields them sorted, so a stamp that does not advance means
+        receive times that went back and overlap earlier ones: counted as
+        ``receive_time_back``, not as a duplicate or out-of-order stamp.
 
     """
 
     params: TerrainParams
     max_speed_m_s: float = 40.0
+    max_spin_rad_s: float = 200.0
+    max_yaw_rate_rad_s: float = 10.0
     reset_jump_s: float = 1.0
+    stamps_are_receive_times: bool = False
     counts: dict[str, int] = field(default_factory=dict)
     last_rejection: Rejection | None = None
     ignored_joints: set[str] = field(default_factory=set)
+    #: (topic, previous stamp, new stamp) of the newest clock reset [s].
+    last_reset: tuple[str, float, float] | None = None
 
     def __post_init__(self) -> None:
         names = self.params.wheel_names
@@ -123,9 +141,16 @@ class InputTracker:
         # Per stream: another stream may lag this one by more than reset_jump_s.
         if previous is not None and stamp_s < previous - self.reset_jump_s:
             self.counts['clock_reset'] = self.counts.get('clock_reset', 0) + 1
+            self.last_reset = (topic, previous, stamp_s)
             self.clear()
             return InputStatus.CLOCK_RESET
         if previous is not None:
+            if self.stamps_are_receive_times and stamp_s <= previous:
+                return self._reject(
+                    'receive_time_back',
+                    f'{topic}: receive time {stamp_s:.6f} s not after {previous:.6f} s '
+                    '(receive times went back: a recorder clock reset?)',
+                )
             if stamp_s == previous:
                 return self._reject('duplicate_stamp', f'{topic}: duplicate stamp {stamp_s:.6f} s')
             if stamp_s < previous:
@@ -157,11 +182,22 @@ class InputTracker:
                     return self._reject(
                         'non_finite', f'joint_states: {name} velocity is {velocity[k]}'
                     )
+                if abs(velocity[k]) > self.max_spin_rad_s:
+                    return self._reject(
+                        'absurd_spin',
+                        f'joint_states: {name} spins at {velocity[k]:.3g} rad/s, beyond '
+                        f'{self.max_spin_rad_s:g} rad/s',
+                    )
                 spin_updates.append((self._spin_index[name], float(velocity[k])))
             elif name in self._steer_index:
                 if k >= len(position) or not math.isfinite(position[k]):
                     return self._reject(
                         'non_finite', f'joint_states: {name} position is not finite'
+                    )
+                if abs(position[k]) > MAX_STEER_RAD:
+                    return self._reject(
+                        'absurd_steer',
+                        f'joint_states: {name} steers {position[k]:.3g} rad, beyond +-pi/2',
                     )
                 steer_updates.append((self._steer_index[name], float(position[k])))
             else:
@@ -194,6 +230,11 @@ class InputTracker:
         if speed > self.max_speed_m_s:
             return self._reject(
                 'absurd_speed', f'odom: speed {speed:.1f} m/s above {self.max_speed_m_s:.1f} m/s'
+            )
+        if abs(t.angular.z) > self.max_yaw_rate_rad_s:
+            return self._reject(
+                'absurd_yaw_rate',
+                f'odom: yaw rate {t.angular.z:.3g} rad/s beyond {self.max_yaw_rate_rad_s:g} rad/s',
             )
         status = self._check_stamp('odom', stamp_s, self._odom_stamp)
         if isinstance(status, Rejection):

@@ -35,6 +35,7 @@ from terrain_soil.core.params import ParamError, TerrainParams
 from terrain_soil.core.results import StepResult
 
 __all__ = [
+    'CLOCK_RESET_POLICIES',
     'MAP_TILES_PER_TICK',
     'LoopCore',
     'Tick',
@@ -46,6 +47,8 @@ __all__ = [
 
 #: Tiles of the soil map read per tick (0.05-0.15 ms each), so that a map never stalls a tick.
 MAP_TILES_PER_TICK = 4
+#: What a clock that jumps back does: 'reset' the soil and energies, or 'keep' them.
+CLOCK_RESET_POLICIES = ('reset', 'keep')
 
 
 def output_divider(update_rate_hz: float, rate_hz: float) -> int:
@@ -120,7 +123,8 @@ class TickStatus(enum.Enum):
     STALE = 'stale'
     #: The model step failed: zero forces, the error in :attr:`Tick.error`.
     MODEL_ERROR = 'model_error'
-    #: The clock jumped back (a simulator reset): soil and inputs reset, nothing goes out.
+    #: The clock jumped back (a simulator reset): inputs (and soil, unless kept) reset, nothing
+    #: goes out.
     CLOCK_RESET = 'clock_reset'
 
 
@@ -211,6 +215,10 @@ class LoopCore:
         of the parameters (and its live changes) when omitted [Hz].
     map_tiles_per_tick : int, default MAP_TILES_PER_TICK
         Soil-map tiles read per tick.
+    on_clock_reset : {'reset', 'keep'}, default 'reset'
+        When input stamps or the clock jump back (a simulator reset): 'reset'
+        the soil, energies and model time; 'keep' them, and take the jump as a
+        new time origin of the inputs only.
 
     """
 
@@ -222,9 +230,13 @@ class LoopCore:
         *,
         rate_hz: float | None = None,
         map_tiles_per_tick: int = MAP_TILES_PER_TICK,
+        on_clock_reset: str = 'reset',
     ) -> None:
+        if on_clock_reset not in CLOCK_RESET_POLICIES:
+            raise ValueError(f"on_clock_reset must be 'reset' or 'keep', got {on_clock_reset!r}")
+        self.on_clock_reset = on_clock_reset
         self._model = TerrainModel(params)
-        self._tracker = InputTracker(params, max_speed_m_s=params['max_plausible_speed_m_s'])
+        self._tracker = InputTracker(params)
         self._topics = topics
         self._types = types
         self._fixed_rate_hz = rate_hz
@@ -235,6 +247,10 @@ class LoopCore:
         self._map_job: SoilMapJob | None = None
         #: Simulator resets seen on the inputs (stamps that jumped back).
         self.input_resets = 0
+        # Added to input stamps after a kept clock reset (a new time origin of the inputs) [s].
+        self._stamp_offset_s = 0.0
+        #: (clock time of the tick before, topic, old stamp, new stamp) of each input reset.
+        self.input_reset_log: list[tuple[int | None, str, float, float]] = []
         #: Jumps back of the clock that drives the ticks.
         self.clock_resets = 0
         self.wheel_frames = [topics.wheel_frame_of(w) for w in self._model.wheel_names]
@@ -274,27 +290,62 @@ class LoopCore:
         self._wrench_every = output_divider(self._rate_hz, params['wrench_rate_hz'])
         self._map_every = output_divider(self._rate_hz, params['map_rate_hz'])
         self._tracker.max_speed_m_s = params['max_plausible_speed_m_s']
+        self._tracker.max_spin_rad_s = params['max_plausible_spin_rad_s']
+        self._tracker.max_yaw_rate_rad_s = params['max_plausible_yaw_rate_rad_s']
 
     # --- inputs ----------------------------------------------------------------------------
     def take_joint_state(self, msg: Any, stamp_s: float) -> InputStatus | Rejection:
         """Take a ``sensor_msgs/JointState`` (see :meth:`InputTracker.add_joint_state`)."""
-        return self._after_input(self._tracker.add_joint_state(msg, stamp_s))
+        return self._take(self._tracker.add_joint_state, msg, stamp_s)
 
     def take_odometry(self, msg: Any, stamp_s: float) -> InputStatus | Rejection:
         """Take a ``nav_msgs/Odometry`` (see :meth:`InputTracker.add_odometry`)."""
-        return self._after_input(self._tracker.add_odometry(msg, stamp_s))
+        return self._take(self._tracker.add_odometry, msg, stamp_s)
 
     def take_pose(self, msg: Any, stamp_s: float) -> InputStatus | Rejection:
         """Take a ``geometry_msgs/PoseStamped`` (see :meth:`InputTracker.add_pose`)."""
-        return self._after_input(self._tracker.add_pose(msg, stamp_s))
+        return self._take(self._tracker.add_pose, msg, stamp_s)
 
-    def _after_input(self, status: InputStatus | Rejection) -> InputStatus | Rejection:
+    def _take(self, add: Any, msg: Any, stamp_s: float) -> InputStatus | Rejection:
+        status = add(msg, stamp_s + self._stamp_offset_s)
         if status is InputStatus.CLOCK_RESET:
-            # The simulator started over: so does the soil.
-            self._model.reset()
-            self._map_job = None
             self.input_resets += 1
+            self.input_reset_log.append((self._last_ns, *self._tracker.last_reset))
+            if self.on_clock_reset == 'keep' and self._last_ns is not None:
+                # A new time origin of the inputs: from here on their stamps count from the
+                # clock of the last tick, so that they are fresh; the soil stays.
+                self._stamp_offset_s = self._last_ns * 1e-9 - stamp_s
+                self._tracker.clear()
+                add(msg, stamp_s + self._stamp_offset_s)
+            else:
+                # The simulator started over: so does the soil.
+                self._reset_soil()
         return status
+
+    def _reset_soil(self) -> None:
+        self._model.reset()
+        self._map_job = None
+
+    def input_reset_note(self, start_ns: int) -> str:
+        """
+        Say in one line when the input stamps jumped back and what became of the soil.
+
+        ``t`` is the clock time of the tick before the first reset, from ``start_ns``.
+        """
+        log = self.input_reset_log
+        tick_ns, topic, old_s, new_s = log[0]
+        at_s = 0.0 if tick_ns is None else (tick_ns - start_ns) * 1e-9
+        times = f' {len(log)} times, first' if len(log) > 1 else ''
+        soil = 'soil reset' if self.on_clock_reset == 'reset' else 'soil kept'
+        return (
+            f'input stamps jumped back{times} at t={at_s:.2f} s ({topic}: {old_s:.3f} s -> '
+            f'{new_s:.3f} s; simulator reset?): {soil}'
+        )
+
+    @property
+    def last_input_reset_s(self) -> float | None:
+        """Return the input stamp that the newest input reset jumped back to, or None [s]."""
+        return self.input_reset_log[-1][3] if self.input_reset_log else None
 
     def set_parameters(self, changes: Mapping[str, Any]) -> None:
         """Queue validated parameter changes; they apply at the start of the next step."""
@@ -324,9 +375,11 @@ class LoopCore:
         previous, self._last_ns = self._last_ns, now_ns
         dt_s = 1.0 / self._rate_hz if previous is None else (now_ns - previous) * 1e-9
         if dt_s < 0.0:
-            self._model.reset()
+            if self.on_clock_reset == 'reset':
+                self._reset_soil()
+            # The inputs follow the clock back: stamps count from it again.
+            self._stamp_offset_s = 0.0
             self._tracker.clear()
-            self._map_job = None
             self.clock_resets += 1
             return Tick(
                 self._index, now_ns, dt_s, TickStatus.CLOCK_RESET, None, None, range(0), None

@@ -27,6 +27,7 @@ touched or read, so idle soil costs nothing.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 import math
 import os
 from pathlib import Path
@@ -34,7 +35,7 @@ import tempfile
 
 import numba
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 __all__ = ['SoilGrid', 'SoilStateError']
 
@@ -202,6 +203,8 @@ def _relax_rows(rows, now_s, time_constant_s):  # pragma: no cover - compiled
 
 
 _STATE_FORMAT = 1
+# The arrays of the grid in a state file.
+_GRID_ARRAYS = ('format', 'signature', 'tile_keys', 'density', 'plastic_density', 'max_stress')
 DENSITY, PLASTIC, MAX_STRESS, LAST_UPDATE = range(4)
 
 
@@ -563,7 +566,13 @@ class SoilGrid:
             )
         )
 
-    def save(self, path: str | Path, now_s: float, time_constant_s: float) -> None:
+    def save(
+        self,
+        path: str | Path,
+        now_s: float,
+        time_constant_s: float,
+        extra: Mapping[str, ArrayLike] | None = None,
+    ) -> None:
         """
         Write the soil state to ``path`` atomically (a temporary file, then a rename).
 
@@ -575,8 +584,15 @@ class SoilGrid:
             Model time; elements are relaxed to it first.
         time_constant_s : float
             Deformation time constant for that relaxation [s].
+        extra : Mapping, optional
+            Further arrays to store beside the grid's (the model's time and energies),
+            by name; :meth:`read_state` returns them.
 
         """
+        extra = dict(extra or {})
+        clash = sorted(set(extra) & set(_GRID_ARRAYS))
+        if clash:
+            raise ValueError(f'extra arrays may not be named {clash}')
         self.relax_all(now_s, time_constant_s)
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -592,6 +608,7 @@ class SoilGrid:
                     density=self.density[:n],
                     plastic_density=self.plastic_density[:n],
                     max_stress=self.max_stress[:n],
+                    **{k: np.asarray(v) for k, v in extra.items()},
                 )
                 handle.flush()
                 os.fsync(handle.fileno())
@@ -600,9 +617,15 @@ class SoilGrid:
             Path(tmp).unlink(missing_ok=True)
             raise
 
-    def load(self, path: str | Path, now_s: float) -> None:
+    def read_state(self, path: str | Path) -> dict[str, NDArray]:
         """
-        Replace the soil state by the one saved in ``path``; the ruts come back exactly.
+        Read a saved soil state and check that it fits this grid; the grid is unchanged.
+
+        Returns
+        -------
+        dict
+            Every array of the file by name, for :meth:`restore` (and the extra arrays
+            of :meth:`save`).
 
         Raises
         ------
@@ -621,7 +644,7 @@ class SoilGrid:
             raise SoilStateError(
                 f'soil state file {path} is not a terrain_soil state: {err}'
             ) from err
-        needed = {'format', 'signature', 'tile_keys', 'density', 'plastic_density', 'max_stress'}
+        needed = set(_GRID_ARRAYS)
         if not needed <= set(arrays):
             raise SoilStateError(f'soil state file {path} lacks {sorted(needed - set(arrays))}')
         sig = arrays['signature']
@@ -630,6 +653,10 @@ class SoilGrid:
                 f'soil state file {path} was saved with another grid (resolution, tile size, '
                 'density or layers); load it with the parameters it was saved with'
             )
+        return arrays
+
+    def restore(self, arrays: Mapping[str, NDArray], now_s: float) -> None:
+        """Replace the soil state by one from :meth:`read_state`, its elements current at now_s."""
         keys = [tuple(int(v) for v in k) for k in arrays['tile_keys']]
         capacity = max(self._reserve_tiles, 1 << max(len(keys) - 1, 0).bit_length())
         self._slots = {k: i for i, k in enumerate(keys)}
@@ -640,6 +667,18 @@ class SoilGrid:
         self.plastic_density[:n] = arrays['plastic_density']
         self.max_stress[:n] = arrays['max_stress']
         self.last_update_s[:n] = now_s
+
+    def load(self, path: str | Path, now_s: float) -> None:
+        """
+        Replace the soil state by the one saved in ``path``; the ruts come back exactly.
+
+        Raises
+        ------
+        SoilStateError
+            As :meth:`read_state`; the grid is unchanged then.
+
+        """
+        self.restore(self.read_state(path), now_s)
 
     def reset(self) -> None:
         """Forget every tile: undisturbed soil everywhere."""

@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 from terrain_soil import physics
-from terrain_soil.core.grid import SoilGrid
+from terrain_soil.core.grid import SoilGrid, SoilStateError
 from terrain_soil.core.params import ParamError, SCHEMA, TerrainParams
 from terrain_soil.core.results import MECHANISMS, StepResult
 from terrain_soil.core.stencil import (
@@ -227,12 +227,67 @@ class TerrainModel:
         self._energy = np.zeros((n, len(MECHANISMS)))
 
     def save_state(self, path: str | Path) -> None:
-        """Write the soil state atomically (see :meth:`SoilGrid.save`)."""
-        self._grid.save(path, self._time_s, self._law.time_constant_s)
+        """
+        Write the soil and model state atomically (see :meth:`SoilGrid.save`).
 
-    def load_state(self, path: str | Path) -> None:
-        """Restore a saved soil state; ruts come back exactly. Energies are kept."""
-        self._grid.load(path, self._time_s)
+        Beside the soil grid the file holds the model time, the energies of every
+        wheel by mechanism and the sinkage and horizontal forces the next step starts
+        from, with the wheel names they belong to.
+        """
+        self._grid.save(
+            path,
+            self._time_s,
+            self._law.time_constant_s,
+            {
+                'model_time_s': np.array(self._time_s),
+                'model_wheel_names': np.array(self.wheel_names, dtype=str),
+                'model_energy_j': self._energy,
+                'model_sinkage_m': self._sinkage,
+                'model_force_x_n': self._force_x,
+                'model_force_y_n': self._force_y,
+            },
+        )
+
+    def load_state(self, path: str | Path) -> bool:
+        """
+        Restore a saved state: the ruts exactly, and the model time, energies and sinkage.
+
+        Returns
+        -------
+        bool
+            True when the model state came back too; False for a file of the older
+            format, which holds the soil only (the model time and energies are kept).
+
+        Raises
+        ------
+        SoilStateError
+            For a file that is missing, unreadable, of another grid or of another
+            wheel set; the state is unchanged then.
+
+        """
+        arrays = self._grid.read_state(path)
+        if 'model_time_s' not in arrays:
+            self._grid.restore(arrays, self._time_s)
+            return False
+        n = self._n
+        names = [str(name) for name in arrays['model_wheel_names']]
+        shapes_ok = arrays['model_energy_j'].shape == self._energy.shape and all(
+            arrays[k].shape == (n,)
+            for k in ('model_sinkage_m', 'model_force_x_n', 'model_force_y_n')
+        )
+        if names != self.wheel_names or not shapes_ok:
+            raise SoilStateError(
+                f'soil state file {path} was saved for the wheels {names}, not '
+                f'{self.wheel_names}; load it with the parameters it was saved with'
+            )
+        time_s = float(arrays['model_time_s'])
+        self._grid.restore(arrays, time_s)
+        self._time_s = time_s
+        self._energy = np.array(arrays['model_energy_j'], dtype=float)
+        self._sinkage = np.array(arrays['model_sinkage_m'], dtype=float)
+        self._force_x = np.array(arrays['model_force_x_n'], dtype=float)
+        self._force_y = np.array(arrays['model_force_y_n'], dtype=float)
+        return True
 
     # --- geometry -----------------------------------------------------------------
     def contact_patch(self, sinkage_m: NDArray) -> tuple[NDArray, NDArray]:
@@ -268,8 +323,10 @@ class TerrainModel:
         Raises
         ------
         ModelError
-            On a non-positive or non-finite step, or wheel states of the wrong
-            shape or not finite. The state is unchanged then.
+            On a non-positive or non-finite step, wheel states of the wrong
+            shape or not finite, or a step whose outputs or soil state are not
+            finite (e.g. a spin rate of 1e300 rad/s). The state is unchanged then:
+            the soil is written and the energies kept only once all is finite.
 
         """
         dt = float(dt_s)
@@ -333,7 +390,6 @@ class TerrainModel:
         rho_new, plastic_new, max_new = physics.compaction_step(
             rho_old, plastic_old, max_old, u_sigma, dt, law
         )
-        grid.scatter(u_elem, rho_new, plastic_new, max_new, t1)
         volume = topo.u_volume_factor / rho_old
         u_power = physics.compaction_power_w(u_sigma, rho_old, rho_new, volume, dt)
 
@@ -358,7 +414,20 @@ class TerrainModel:
             grid.n_layers,
         )
 
+        # _wheel_forces commits energies and forces; they are put back if anything is not finite.
+        kept = self._energy.copy(), self._force_x, self._force_y
         result = self._wheel_forces(dt, t1, sinkage, vx, vy, spin, yaw_rate, p_compaction)
+        if not (
+            np.isfinite(result.wheel_table()).all()
+            and np.isfinite(result.vehicle_row()).all()
+            and np.isfinite(self._energy).all()
+            and np.isfinite(rho_new).all()
+            and np.isfinite(plastic_new).all()
+            and np.isfinite(max_new).all()
+        ):
+            self._energy, self._force_x, self._force_y = kept
+            raise ModelError('the step gave a non-finite output; the soil state is kept')
+        grid.scatter(u_elem, rho_new, plastic_new, max_new, t1)
         result.extras.update(
             n_elements=int(n_elements),
             stress_pairs=(xi, eta, depth, pressure, length, sigma.reshape(n, -1), valid),

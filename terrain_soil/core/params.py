@@ -36,6 +36,7 @@ __all__ = [
     'load_yaml',
     'markdown_table',
     'validate',
+    'yaml_overrides',
 ]
 
 NODE_NAME = 'terrain_soil'
@@ -106,6 +107,12 @@ SCHEMA: tuple[ParamSpec, ...] = (
               0.001, 60.0),
     ParamSpec('max_plausible_speed_m_s', 'double', 40.0,
               'Odometry speeds above this are rejected as absurd [m/s]', 0.1, 1000.0),
+    ParamSpec('max_plausible_spin_rad_s', 'double', 200.0,
+              'Wheel spin rates above this (either way) are rejected as absurd: 200 rad/s is '
+              '100 m/s at the Stryker rim, 20 m/s on a 0.1 m robot wheel [rad/s]', 1.0, 10000.0),
+    ParamSpec('max_plausible_yaw_rate_rad_s', 'double', 10.0,
+              'Odometry yaw rates above this (either way) are rejected as absurd; 10 rad/s is '
+              'a skid-steer robot spinning on the spot [rad/s]', 0.1, 1000.0),
     ParamSpec('soil_state_file', 'string', '~/.ros/terrain_soil_state.npz',
               "Soil state file written by ~/save_soil and read by ~/load_soil; '~' is "
               'expanded [path]'),
@@ -383,6 +390,11 @@ def _flatten(tree: Mapping[str, Any], prefix: str = '') -> dict[str, Any]:
     return flat
 
 
+def yaml_overrides(path: str | Path, *, node_name: str = NODE_NAME) -> dict[str, Any]:
+    """Return the schema values a parameters file sets (unvalidated; see :func:`load_yaml`)."""
+    return _read_yaml(Path(path), node_name)
+
+
 def load_yaml(path: str | Path, *, node_name: str = NODE_NAME) -> dict[str, Any]:
     """
     Read a ROS 2 parameters file (``<node>: ros__parameters: ...``) or a plain mapping.
@@ -406,10 +418,22 @@ def load_yaml(path: str | Path, *, node_name: str = NODE_NAME) -> dict[str, Any]
 
     """
     path = Path(path)
+    flat = _read_yaml(path, node_name)
     try:
-        tree = yaml.safe_load(path.read_text())
+        return validate(flat)
+    except ParamError as err:
+        raise ParamError(f'{path}: {err}') from err
+
+
+def _read_yaml(path: Path, node_name: str) -> dict[str, Any]:
+    try:
+        tree = yaml.safe_load(path.read_text(encoding='utf-8'))
     except FileNotFoundError as err:
         raise ParamError(f'parameter file {path} does not exist') from err
+    except UnicodeDecodeError as err:
+        raise ParamError(
+            f'parameter file {path} is not UTF-8 text (byte {err.start}); save it as UTF-8'
+        ) from err
     except (OSError, yaml.YAMLError) as err:
         reason = ' '.join(str(err).split())  # YAML errors span lines; keep one
         raise ParamError(f'parameter file {path} is not readable YAML: {reason}') from err
@@ -430,11 +454,7 @@ def load_yaml(path: str | Path, *, node_name: str = NODE_NAME) -> dict[str, Any]
     for section in sections or [tree]:
         flat.update(_flatten(section))
     # Parameters the node does not own (use_sim_time, qos overrides) belong to rclpy.
-    flat = {k: v for k, v in flat.items() if k in _BY_NAME or not is_ros_builtin(k)}
-    try:
-        return validate(flat)
-    except ParamError as err:
-        raise ParamError(f'{path}: {err}') from err
+    return {k: v for k, v in flat.items() if k in _BY_NAME or not is_ros_builtin(k)}
 
 
 def is_ros_builtin(name: str) -> bool:

@@ -1,8 +1,16 @@
-"""The files of a run's output folder: wheels.csv, summary.json and the PNG figures."""
+"""
+The files of a run's output folder: wheels.csv, summary.json and the PNG figures.
+
+Each file is written under a temporary name in its folder and renamed into place
+(:func:`replace_atomically`), so that a full disk, a kill or an interrupt leaves the
+previous file or none, never half of one.
+"""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 import json
+import os
 from pathlib import Path
 from typing import Any
 
@@ -13,7 +21,41 @@ from terrain_soil.core.results import MECHANISMS
 from terrain_soil.report.log import field_of, mechanism_energy_j, POWER_FIELDS, ResultLog
 from terrain_soil.report.wheels_csv import write_wheels_csv
 
-__all__ = ['final_rut_columns', 'write_outputs', 'write_plots']
+__all__ = ['PLOT_NAMES', 'final_rut_columns', 'replace_atomically', 'write_outputs', 'write_plots']
+
+#: The figures of :func:`write_plots`, in the order they are drawn.
+PLOT_NAMES = ('sinkage.png', 'power.png', 'energy.png', 'rut_map.png')
+
+
+def replace_atomically(path: str | Path, write: Callable[[Path], object]) -> Path:
+    """
+    Write ``path`` by ``write(temporary)`` and rename it into place.
+
+    The temporary file is in the same folder and keeps the suffix (matplotlib picks
+    the format by it); it is removed when ``write`` fails or is interrupted.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file to (re)place.
+    write : callable
+        Writes a whole file at the path it is given.
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    """
+    path = Path(path)
+    tmp = path.with_name(f'.tmp-{os.getpid()}-{path.name}')
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    return path
 
 
 def final_rut_columns(model: TerrainModel) -> dict[str, NDArray]:
@@ -35,6 +77,8 @@ def write_outputs(
 ) -> list[Path]:
     """
     Write wheels.csv, summary.json and (with a model or rut columns) the plots.
+
+    Each file is renamed into place once whole (:func:`replace_atomically`).
 
     Parameters
     ----------
@@ -58,10 +102,9 @@ def write_outputs(
     list of Path
 
     """
-    files = [write_wheels_csv(out_dir / 'wheels.csv', log)]
-    summary_path = out_dir / 'summary.json'
-    summary_path.write_text(json.dumps(summary, indent=2, sort_keys=False, allow_nan=False) + '\n')
-    files.append(summary_path)
+    files = [replace_atomically(out_dir / 'wheels.csv', lambda p: write_wheels_csv(p, log))]
+    text = json.dumps(summary, indent=2, sort_keys=False, allow_nan=False) + '\n'
+    files.append(replace_atomically(out_dir / 'summary.json', lambda p: p.write_text(text)))
     if model is not None:
         rut_columns = final_rut_columns(model)
         resolution_m = model.grid.resolution_m
@@ -80,6 +123,8 @@ def write_plots(
 ) -> list[Path]:
     """
     Draw sinkage.png, power.png, energy.png and rut_map.png into ``out_dir``.
+
+    Each figure is renamed into place once whole (:func:`replace_atomically`).
 
     Parameters
     ----------
@@ -112,22 +157,19 @@ def write_plots(
     energy_by_mechanism = {m: energy[:, :, k].sum(axis=1) for k, m in enumerate(MECHANISMS)}
     columns = rut_columns or {'x_m': np.zeros(0), 'y_m': np.zeros(0), 'rut_depth_m': np.zeros(0)}
     prefix = f'{title}: ' if title else ''
-    return [
-        plots.plot_eval_sinkage(
-            out / 'sinkage.png',
-            t,
-            log.wheel_names,
-            field_of(table, 'sinkage_m'),
-            title=prefix + 'sinkage per wheel',
+    sinkage = field_of(table, 'sinkage_m')
+    draw = {
+        'sinkage.png': lambda p: plots.plot_eval_sinkage(
+            p, t, log.wheel_names, sinkage, title=prefix + 'sinkage per wheel'
         ),
-        plots.plot_eval_power(
-            out / 'power.png', t, power_by_mechanism, title=prefix + 'vehicle power by mechanism'
+        'power.png': lambda p: plots.plot_eval_power(
+            p, t, power_by_mechanism, title=prefix + 'vehicle power by mechanism'
         ),
-        plots.plot_eval_energy(
-            out / 'energy.png', t, energy_by_mechanism, title=prefix + 'cumulative energy'
+        'energy.png': lambda p: plots.plot_eval_energy(
+            p, t, energy_by_mechanism, title=prefix + 'cumulative energy'
         ),
-        plots.plot_eval_rut_map(
-            out / 'rut_map.png',
+        'rut_map.png': lambda p: plots.plot_eval_rut_map(
+            p,
             columns['x_m'],
             columns['y_m'],
             columns['rut_depth_m'],
@@ -136,4 +178,5 @@ def write_plots(
             a['y_m'],
             title=prefix + 'rut depth and vehicle path',
         ),
-    ]
+    }
+    return [replace_atomically(out / name, draw[name]) for name in PLOT_NAMES]

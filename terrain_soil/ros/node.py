@@ -17,6 +17,7 @@ Run it as ``ros2 run terrain_soil terrain_soil_node --ros-args --params-file
 from __future__ import annotations
 
 from pathlib import Path
+import signal
 import sys
 import time
 from typing import Any
@@ -30,6 +31,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos_overriding_options import QoSOverridingOptions
+from rclpy.utilities import remove_ros_args
 from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import Trigger
@@ -42,10 +44,30 @@ from terrain_soil.core.model import TerrainModel
 from terrain_soil.core.params import NODE_NAME, ParamError, TerrainParams, validate
 from terrain_soil.ros.diagnostics import diagnostic_array, diagnostic_statuses, LoopStats
 from terrain_soil.ros.message_types import MESSAGE_TYPES
-from terrain_soil.ros.parameters import declare_schema_parameters, schema_changes
+from terrain_soil.ros.parameters import coerce_numbers, declare_schema_parameters, schema_changes
 from terrain_soil.ros.qos import qos_profile
 
-__all__ = ['TerrainSoilNode', 'main']
+__all__ = ['TerrainSoilNode', 'USAGE', 'main']
+
+#: What ``terrain_soil_node --help`` prints.
+USAGE = """\
+usage: terrain_soil_node [-h] [--ros-args [--params-file FILE] [-p name:=value] ...]
+
+The terrain_soil ROS 2 node: deformable-soil resistance (sinkage, forces, power and
+energy per wheel) for a vehicle simulator. It subscribes to the vehicle's JointState
+and Odometry and publishes per-wheel wrenches, an all-wheel snapshot, vehicle totals,
+a soil map and diagnostics (topics in msg_config/topics.yaml); services ~/reset_soil,
+~/save_soil and ~/load_soil keep or restore the soil state.
+
+options:
+  -h, --help                  print this text and exit
+  --ros-args ...              ROS arguments, handed to rclpy, among them:
+    --params-file FILE        a ROS 2 parameters file, e.g. config/stryker_cl.yaml
+    -p name:=value            one parameter, e.g. -p update_rate_hz:=200.0
+    -p use_sim_time:=true     run on /clock (a simulator, the demo vehicle, a bag player)
+
+The parameters, with units, defaults and ranges: python -m terrain_soil.core.params --markdown
+More in docs/node.md."""
 
 # Repeated warnings of one kind are logged at most this often [s].
 _LOG_THROTTLE_S = 5.0
@@ -104,6 +126,8 @@ class TerrainSoilNode(Node):
         self.create_service(Trigger, '~/save_soil', self._on_save_soil)
         self.create_service(Trigger, '~/load_soil', self._on_load_soil)
 
+        # Integers for doubles (`ros2 param set ... update_rate_hz 500`) become doubles first.
+        self.add_pre_set_parameters_callback(coerce_numbers)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._on_parameters_set)
 
@@ -286,31 +310,85 @@ class TerrainSoilNode(Node):
     ) -> Trigger.Response:
         path = self.soil_state_path()
         try:
-            self._core.model.load_state(path)
+            full = self._core.model.load_state(path)
         except (SoilStateError, OSError, ValueError) as err:
             response.success = False
             response.message = f'soil state unchanged: {err}'
             return response
         response.success = True
         response.message = f'soil state loaded from {path}'
+        if not full:
+            response.message += (
+                ' (a file of the older format, the soil only: model time and energies kept)'
+            )
         return response
+
+
+def _wants_help(args: list[str]) -> bool:
+    """Tell whether ``-h`` or ``--help`` is among the arguments that are not ROS arguments."""
+    try:
+        plain = remove_ros_args(args)
+    except RuntimeError:
+        # Invalid ROS arguments: rclpy.init reports them.
+        return False
+    return any(a in ('-h', '--help') for a in plain[1:])
+
+
+def _ignore_signals() -> None:
+    """Ignore further SIGINT and SIGTERM: the node is shutting down already."""
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, signal.SIG_IGN)
+
+
+class _FirstInterrupt:
+    """A SIGINT handler that raises KeyboardInterrupt on the first signal only."""
+
+    def __init__(self) -> None:
+        self.seen = False
+
+    def __call__(self, signum: int, frame: Any) -> None:
+        """Raise KeyboardInterrupt the first time; later signals find the shutdown under way."""
+        if not self.seen:
+            self.seen = True
+            raise KeyboardInterrupt
 
 
 def main(args: list[str] | None = None) -> int:
     """
     Run the node until shutdown: ``ros2 run terrain_soil terrain_soil_node``.
 
-    Entry point of the ``terrain_soil_node`` console script.
+    Entry point of the ``terrain_soil_node`` console script. ``-h`` or ``--help``
+    (outside ``--ros-args``) prints :data:`USAGE` and returns without starting rclpy.
+    Only the first SIGINT raises KeyboardInterrupt, and after the first SIGINT or
+    SIGTERM further ones are ignored while the node is destroyed and rclpy shut
+    down: ``ros2 launch`` forwards a second SIGINT, which would otherwise interrupt
+    ``destroy_node`` with a KeyboardInterrupt traceback.
+
+    Parameters
+    ----------
+    args : list of str, optional
+        Command line, program name first; ``sys.argv`` when omitted.
 
     Returns
     -------
     int
-        0 after a normal shutdown, 2 when the parameters are invalid (one log line says why).
+        0 after ``--help`` and after a shutdown, also one by Ctrl-C or SIGTERM (a stop
+        that was asked for is a normal end, which ``ros2 launch`` does not report as a
+        failure, where 130 would be); 2 when the arguments or parameters are invalid
+        (one log line says why).
 
     """
+    argv = list(sys.argv if args is None else args)
+    if _wants_help(argv):
+        print(USAGE)
+        return 0
+    # rclpy's handler (installed by init) shuts the context down and then calls this one:
+    # a second SIGINT while the first one's KeyboardInterrupt unwinds raises nothing.
+    previous = signal.signal(signal.SIGINT, _FirstInterrupt())
     try:
         rclpy.init(args=args)
     except RuntimeError as err:
+        signal.signal(signal.SIGINT, previous)
         # rcl says where in its C sources it failed; the user needs the first clause only.
         reason = str(err).split(', at /')[0]
         rclpy.logging.get_logger(NODE_NAME).fatal(f'invalid arguments: {reason}')
@@ -322,6 +400,7 @@ def main(args: list[str] | None = None) -> int:
         rclpy.try_shutdown()
         return 2
     except (KeyboardInterrupt, ExternalShutdownException):
+        _ignore_signals()
         rclpy.try_shutdown()
         return 0
     try:
@@ -329,6 +408,7 @@ def main(args: list[str] | None = None) -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        _ignore_signals()
         node.destroy_node()
         rclpy.try_shutdown()
     return 0

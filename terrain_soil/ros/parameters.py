@@ -6,6 +6,12 @@ Every parameter of :data:`terrain_soil.core.params.SCHEMA` is declared with a
 structural ones) so that ``ros2 param describe`` shows it; values are
 validated by :func:`terrain_soil.core.params.validate`, at start-up and on
 every set. Only rclpy's public API is used.
+
+Integers are taken for double parameters, as users type them (``-p
+update_rate_hz:=500``, ``ros2 param set /terrain_soil update_rate_hz 500``, ``[1, 2]``
+for a double array): at declaration the given value is converted before it is
+declared, and on a set :func:`coerce_numbers` (the node's pre-set callback) converts
+it before rclpy checks its type. A bool or a string for a double is still refused.
 """
 
 from __future__ import annotations
@@ -28,6 +34,7 @@ from terrain_soil.core.params import (
 
 __all__ = [
     'SCHEMA_BY_NAME',
+    'coerce_numbers',
     'declare_schema_parameters',
     'parameter_descriptor',
     'python_value',
@@ -96,6 +103,50 @@ def python_value(spec: ParamSpec, value: Any) -> Any:
     return list(value) if spec.value_type.endswith('_array') else value
 
 
+def _as_double(spec: ParamSpec, value: Any) -> Any:
+    """Convert an integer (or a list of integers) for a double (array) parameter to float."""
+    if spec.value_type == 'double':
+        if isinstance(value, int) and not isinstance(value, bool):
+            return float(value)
+    elif spec.value_type == 'double_array':
+        if isinstance(value, (str, bytes)) or not hasattr(value, '__iter__'):
+            return value
+        items = list(value)
+        if items and all(isinstance(v, int) and not isinstance(v, bool) for v in items):
+            return [float(v) for v in items]
+    return value
+
+
+def coerce_numbers(parameters: list[Parameter]) -> list[Parameter]:
+    """
+    Give integer values of double schema parameters as doubles (a pre-set callback).
+
+    Parameters
+    ----------
+    parameters : list of rclpy.parameter.Parameter
+        Candidate parameters of a set.
+
+    Returns
+    -------
+    list of rclpy.parameter.Parameter
+        The same parameters, an ``INTEGER`` (``INTEGER_ARRAY``) value of a
+        ``double`` (``double_array``) schema parameter replaced by its float
+        value; every other parameter unchanged, so that rclpy and the schema
+        refuse a bool or a string.
+
+    """
+    coerced = []
+    for param in parameters:
+        spec = SCHEMA_BY_NAME.get(param.name)
+        if spec is not None and param.type_ in (
+            Parameter.Type.INTEGER,
+            Parameter.Type.INTEGER_ARRAY,
+        ):
+            param = Parameter(param.name, value=_as_double(spec, param.value))
+        coerced.append(param)
+    return coerced
+
+
 def schema_changes(parameters: list[Parameter]) -> dict[str, Any]:
     """Pick the schema parameters among ``parameters``, as Python values (others left out)."""
     return {
@@ -105,15 +156,15 @@ def schema_changes(parameters: list[Parameter]) -> dict[str, Any]:
     }
 
 
+def _wrong_type(spec: ParamSpec, value: Any) -> ParamError:
+    """Build the ParamError of a value of the wrong type."""
+    return ParamError(f'{spec.name}: {value!r} has the wrong type, expected {spec.value_type}')
+
+
 def _declare_error(spec: ParamSpec, value: Any, err: Exception) -> ParamError:
     """Build a one-line, actionable ParamError for a value rclpy refused at declaration."""
     if isinstance(err, InvalidParameterTypeException):
-        hint = ''
-        if spec.value_type in ('double', 'double_array'):
-            hint = '; write numbers with a decimal point (1.0, not 1)'
-        return ParamError(
-            f'{spec.name}: {value!r} has the wrong type, expected {spec.value_type}{hint}'
-        )
+        return _wrong_type(spec, value)
     try:
         validate({spec.name: python_value(spec, value)})
     except ParamError as schema_err:
@@ -129,8 +180,8 @@ def declare_schema_parameters(node: Node) -> dict[str, Any]:
     the values of ``--params-file`` and ``parameter_overrides`` are then declared
     (without descriptors) when the node is made, which is how their names and
     values are read here through rclpy's public API. Each schema parameter is then
-    declared again with its descriptor, and a name that the schema does not know
-    is refused.
+    declared again with its descriptor and the given value (an integer for a double
+    converted to float), and a name that the schema does not know is refused.
 
     Parameters
     ----------
@@ -161,11 +212,19 @@ def declare_schema_parameters(node: Node) -> dict[str, Any]:
             '`python -m terrain_soil.core.params --markdown`)'
         )
     for spec in SCHEMA:
+        value = spec.default
         if spec.name in given:
-            # Declared from the overrides without a descriptor: declared again with it below.
+            # Declared from the overrides without a descriptor: declared again with it below,
+            # with the given value (rclpy would take the type of the descriptor from it).
+            (given_param,) = coerce_numbers([node.get_parameter(spec.name)])
+            if given_param.type_ is not _ROS_TYPES[spec.value_type]:
+                raise _wrong_type(spec, given[spec.name])
             node.undeclare_parameter(spec.name)
+            value = given_param.value
         try:
-            node.declare_parameter(spec.name, spec.default, parameter_descriptor(spec))
+            node.declare_parameter(
+                spec.name, value, parameter_descriptor(spec), ignore_override=True
+            )
         except (InvalidParameterTypeException, InvalidParameterValueException) as err:
             raise _declare_error(spec, given.get(spec.name), err) from err
     return validate(
