@@ -77,3 +77,15 @@ def coarse_params_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def coarse_params(coarse_params_file: Path) -> TerrainParams:
     """Load the parameters of :func:`coarse_params_file`."""
     return TerrainParams.from_yaml(coarse_params_file)
+
+
+@pytest.fixture(scope='module')
+def params_file(coarse_params_file: Path) -> Path:
+    """Return the parameters file of the tool tests (the coarse grid)."""
+    return coarse_params_file
+
+
+@pytest.fixture(scope='module')
+def params(coarse_params: TerrainParams) -> TerrainParams:
+    """Return the parameters of the tool tests (the coarse grid)."""
+    return coarse_params

@@ -46,16 +46,6 @@ SCENARIO = 'short_turn'
 DURATION_S = 2.5
 
 
-@pytest.fixture(scope='module')
-def params_file(coarse_params_file: Path) -> Path:
-    return coarse_params_file
-
-
-@pytest.fixture(scope='module')
-def params(coarse_params: TerrainParams) -> TerrainParams:
-    return coarse_params
-
-
 def _samples(params: TerrainParams) -> list:
     return list(
         run_scenario(

@@ -28,16 +28,6 @@ from terrain_soil.demo.scenarios import (
 BIN = Path(sys.executable).parent
 
 
-@pytest.fixture(scope='module')
-def params_file(coarse_params_file: Path) -> Path:
-    return coarse_params_file
-
-
-@pytest.fixture(scope='module')
-def params(coarse_params: TerrainParams) -> TerrainParams:
-    return coarse_params
-
-
 def _track(name: str, params: TerrainParams, **kwargs) -> dict[str, np.ndarray]:
     s = list(run_scenario(get_scenario(name), params, **kwargs))
     return {

@@ -28,16 +28,6 @@ PLOT_NAMES = {'sinkage.png', 'power.png', 'energy.png', 'rut_map.png'}
 
 
 @pytest.fixture(scope='module')
-def params_file(coarse_params_file: Path) -> Path:
-    return coarse_params_file
-
-
-@pytest.fixture(scope='module')
-def params(coarse_params: TerrainParams) -> TerrainParams:
-    return coarse_params
-
-
-@pytest.fixture(scope='module')
 def samples(params: TerrainParams) -> list:
     scenario = get_scenario('short_turn')
     return list(
