@@ -237,6 +237,16 @@ def test_rate_flag(tmp_path: Path, clean: dict, params_file: Path, capsys) -> No
     assert_allclose(summary['energy_j'], clean['summary']['energy_j'], rtol=0.03)
 
 
+@pytest.mark.parametrize('rate', ['1e9', '0.5', 'nan', '-3'])
+def test_rate_outside_the_schema_range_is_refused(
+    tmp_path: Path, clean: dict, params_file: Path, capsys, rate: str
+) -> None:
+    # 1e9 Hz used to step the bag for ever.
+    line = _refused(capsys, clean['bag'], params_file, tmp_path / 'out', '--rate-hz', rate)
+    assert 'must be between 1 and 2000 Hz (the range of update_rate_hz)' in line
+    assert not (tmp_path / 'out').exists()
+
+
 # --- the output writer ---------------------------------------------------------------------------
 def _write_clean_outputs(writer, clean: dict, params: TerrainParams) -> None:
     """Write the clean run's steps (wrenches every other step, staggered) and a map."""

@@ -48,7 +48,7 @@ from terrain_soil.bag.reader import BagInputs, read_inputs
 from terrain_soil.bag.writer import BackgroundBagWriter, OUTPUT_BAG_NAME, OutputBagWriter
 from terrain_soil.bridge.loop import LoopCore, TickStatus
 from terrain_soil.bridge.topics import load_topic_config
-from terrain_soil.core.params import TerrainParams
+from terrain_soil.core.params import SCHEMA, TerrainParams
 from terrain_soil.report.log import ResultLog
 from terrain_soil.report.outputs import PLOT_NAMES, write_outputs
 from terrain_soil.report.summary import summarize
@@ -269,6 +269,11 @@ def _check_wheel_joints(inputs: BagInputs, params: TerrainParams) -> None:
         )
 
 
+_RATE_RANGE_HZ = next(
+    (spec.min_value, spec.max_value) for spec in SCHEMA if spec.name == 'update_rate_hz'
+)
+
+
 def evaluate_bag(
     bag: str | Path,
     params: TerrainParams,
@@ -321,8 +326,13 @@ def evaluate_bag(
     """
     check_out_dir(bag, out_dir, force=force)
     rate = float(params['update_rate_hz'] if rate_hz is None else rate_hz)
-    if not (math.isfinite(rate) and rate > 0.0):
-        raise BagEvalError(f'--rate-hz must be a positive number, got {rate_hz!r}')
+    # The schema's range of update_rate_hz: a rate of 1e9 Hz would step forever.
+    low, high = _RATE_RANGE_HZ
+    if not (math.isfinite(rate) and low <= rate <= high):
+        raise BagEvalError(
+            f'--rate-hz must be between {low:g} and {high:g} Hz (the range of '
+            f'update_rate_hz), got {rate_hz!r}'
+        )
     wall0 = time.perf_counter()
     inputs = read_inputs(
         bag, joint_topic=joint_topic, odom_topic=odom_topic, pose_topic=pose_topic
