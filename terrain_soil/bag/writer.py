@@ -53,7 +53,23 @@ def _fresh_bag_path(path: Path) -> Path:
     return path
 
 
-class OutputBagWriter:
+class _StepWriter:
+    """What both bag writers do with a step: its rows, through their ``write_rows``."""
+
+    def write_step(
+        self, time_ns: int, result: StepResult, *, wrench_wheels: Iterable[int]
+    ) -> None:
+        """Write the snapshot and totals of one step, and the wrenches of ``wrench_wheels``."""
+        self.write_rows(
+            time_ns,
+            result.time_s,
+            result.wheel_table(),
+            result.vehicle_row(),
+            wrench_wheels=wrench_wheels,
+        )
+
+
+class OutputBagWriter(_StepWriter):
     """
     A rosbag2 (MCAP) with the node's output topics, from model results or serialized messages.
 
@@ -117,18 +133,6 @@ class OutputBagWriter:
         text = layout_yaml(self.wheel_names, self._topic_config)
         self.write_msg(self.topics['layout'][0], time_ns, self.types.String(data=text))
 
-    def write_step(
-        self, time_ns: int, result: StepResult, *, wrench_wheels: Iterable[int]
-    ) -> None:
-        """Write the snapshot and totals of one step, and the wrenches of ``wrench_wheels``."""
-        self.write_rows(
-            time_ns,
-            result.time_s,
-            result.wheel_table(),
-            result.vehicle_row(),
-            wrench_wheels=wrench_wheels,
-        )
-
     def write_rows(
         self,
         time_ns: int,
@@ -170,7 +174,7 @@ class OutputBagWriter:
         self._writer.abort()
 
 
-class BackgroundBagWriter:
+class BackgroundBagWriter(_StepWriter):
     """
     An :class:`OutputBagWriter` in a child process.
 
@@ -247,18 +251,6 @@ class BackgroundBagWriter:
     def write_layout(self, time_ns: int) -> None:
         """See :meth:`OutputBagWriter.write_layout`."""
         self._send(('layout', int(time_ns)))
-
-    def write_step(
-        self, time_ns: int, result: StepResult, *, wrench_wheels: Iterable[int]
-    ) -> None:
-        """See :meth:`OutputBagWriter.write_step`; batched."""
-        self.write_rows(
-            time_ns,
-            result.time_s,
-            result.wheel_table(),
-            result.vehicle_row(),
-            wrench_wheels=wrench_wheels,
-        )
 
     def write_rows(
         self,
