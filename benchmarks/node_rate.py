@@ -19,6 +19,10 @@ and ``grid 0.05 m`` (the default grid). Usage::
     .venv/bin/python benchmarks/node_rate.py                      # all, 100/500/1000 Hz
     .venv/bin/python benchmarks/node_rate.py --rates 500 --duration-s 10 \
         --configs "grid 0.1 m" --params model.cerruti:=false
+    .venv/bin/python benchmarks/node_rate.py --rates 500 --vehicles 4   # a fleet of four
+
+With ``--vehicles N`` the node serves N Strykers named v1 ... vN (``vehicles.names``),
+25 m apart on the circle; the table's rates and periods are the first vehicle's snapshots.
 
 All DDS traffic stays on loopback, in a domain of this process (terrain_soil.ros.env).
 """
@@ -63,6 +67,8 @@ RADIUS_M = 30.0
 SLIPS = (0.05, 0.15)
 TOGGLE_S = 0.25
 INPUT_RATE_HZ = 100.0
+# Path distance between the vehicles of --vehicles N [m].
+FLEET_SPACING_M = 25.0
 SLIP_COLUMN = WHEEL_FIELDS.index('slip')
 FORCE_Z_COLUMN = WHEEL_FIELDS.index('force_z_n')
 
@@ -97,15 +103,26 @@ def _cpu_s(pid: int) -> float:
 class Bench:
     """Feeds the node the circle drive and times its snapshots, in this process."""
 
-    def __init__(self, node: rclpy.node.Node, params: TerrainParams, inputs: bool) -> None:
-        topics = load_topic_config()
+    def __init__(
+        self, node: rclpy.node.Node, params: TerrainParams, inputs: bool, vehicles: int = 0
+    ) -> None:
+        config = load_topic_config()
+        names = [f'v{k + 1}' for k in range(vehicles)] or ['']
+        fleet = [config.for_vehicle(n) for n in names]
+        topics = fleet[0]
         self.node = node
         self.params = params
         self.inputs = inputs
-        self.joints = node.create_publisher(
-            JointState, topics.joint_states.topic, qos_profile_sensor_data
-        )
-        self.odom = node.create_publisher(Odometry, topics.odometry.topic, qos_profile_sensor_data)
+        self.inputs_of = [
+            (
+                node.create_publisher(JointState, t.joint_states.topic, qos_profile_sensor_data),
+                node.create_publisher(Odometry, t.odometry.topic, qos_profile_sensor_data),
+                # 25 m apart on the circle.
+                -k * FLEET_SPACING_M / RADIUS_M,
+            )
+            for k, t in enumerate(fleet)
+        ]
+        self.joints, self.odom, _ = self.inputs_of[0]
         reliable = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
         node.create_subscription(
             Float64MultiArray, topics.wheel_snapshot.topic, self._on_snapshot, reliable
@@ -135,23 +152,24 @@ class Bench:
                 self.toggles.append((now, self._slip_level))
         stamp = self.node.get_clock().now()
         t_s = now - self._start_s
-        turned = SPEED_M_S / RADIUS_M * t_s
-        joint = JointState(
-            name=list(self.params['vehicle.spin_joint_names']),
-            velocity=list((1.0 + SLIPS[self._slip_level]) * self._rolling_spin),
-        )
-        joint.header.stamp = stamp.to_msg()
-        odom = Odometry()
-        odom.header.stamp = stamp.to_msg()
-        odom.header.frame_id = 'odom'
-        odom.pose.pose.position.x = 10.0 + RADIUS_M * np.sin(turned)
-        odom.pose.pose.position.y = 5.0 + RADIUS_M * (1.0 - np.cos(turned))
-        odom.pose.pose.orientation.z = float(np.sin(turned / 2.0))
-        odom.pose.pose.orientation.w = float(np.cos(turned / 2.0))
-        odom.twist.twist.linear.x = SPEED_M_S
-        odom.twist.twist.angular.z = SPEED_M_S / RADIUS_M
-        self.joints.publish(joint)
-        self.odom.publish(odom)
+        for joints, odometry, phase in self.inputs_of:
+            turned = SPEED_M_S / RADIUS_M * t_s + phase
+            joint = JointState(
+                name=list(self.params['vehicle.spin_joint_names']),
+                velocity=list((1.0 + SLIPS[self._slip_level]) * self._rolling_spin),
+            )
+            joint.header.stamp = stamp.to_msg()
+            odom = Odometry()
+            odom.header.stamp = stamp.to_msg()
+            odom.header.frame_id = 'odom'
+            odom.pose.pose.position.x = 10.0 + RADIUS_M * np.sin(turned)
+            odom.pose.pose.position.y = 5.0 + RADIUS_M * (1.0 - np.cos(turned))
+            odom.pose.pose.orientation.z = float(np.sin(turned / 2.0))
+            odom.pose.pose.orientation.w = float(np.cos(turned / 2.0))
+            odom.twist.twist.linear.x = SPEED_M_S
+            odom.twist.twist.angular.z = SPEED_M_S / RADIUS_M
+            joints.publish(joint)
+            odometry.publish(odom)
 
     def _on_snapshot(self, msg: Float64MultiArray) -> None:
         if not self.recording:
@@ -185,14 +203,21 @@ class Bench:
 
 
 def run_one(
-    config: str, rate_hz: float, duration_s: float, extra_params: Sequence[str], warmup_s: float
+    config: str,
+    rate_hz: float,
+    duration_s: float,
+    extra_params: Sequence[str],
+    warmup_s: float,
+    vehicles: int = 0,
 ) -> Run:
     """Start the node at ``rate_hz`` in ``config``, measure for ``duration_s``, stop it."""
     spec = CONFIGS[config]
+    fleet = [f'vehicles.names:=[{",".join(f"v{k + 1}" for k in range(vehicles))}]']
     params_args = [
         f'update_rate_hz:={rate_hz!r}',
         f'wrench_rate_hz:={min(100.0, rate_hz)!r}',
         'stale_input_timeout_s:=0.5',
+        *(fleet if vehicles else []),
         *spec['params'],
         *extra_params,
     ]
@@ -205,9 +230,9 @@ def run_one(
     node = rclpy.create_node('node_rate_bench', context=context)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
-    result = Run(config, rate_hz)
+    result = Run(f'{config}, {vehicles} vehicles' if vehicles else config, rate_hz)
     try:
-        bench = Bench(node, TerrainParams.from_mapping(), spec['inputs'])
+        bench = Bench(node, TerrainParams.from_mapping(), spec['inputs'], vehicles)
         deadline = time.monotonic() + 30.0
         while bench.joints.get_subscription_count() == 0 and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.05)
@@ -301,12 +326,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument(
         '--params', nargs='*', default=[], help='extra node parameters NAME:=VALUE for every run'
     )
+    parser.add_argument(
+        '--vehicles',
+        type=int,
+        default=0,
+        help='serve N Strykers v1 ... vN 25 m apart (vehicles.names); 0: one unnamed vehicle',
+    )
     args = parser.parse_args(argv)
     print(f'ROS domain {ROS_DOMAIN_ID}, loopback only', file=sys.stderr, flush=True)
     runs = []
     for config in args.configs:
         for rate in args.rates:
-            run = run_one(config, rate, args.duration_s, args.params, args.warmup_s)
+            run = run_one(
+                config, rate, args.duration_s, args.params, args.warmup_s, args.vehicles
+            )
             print(
                 f'{config} @ {rate:g} Hz: node {run.node_rate_hz:.1f} Hz, '
                 f'CPU {run.cpu_pct:.0f} %, ticked by the {run.ticked_by}',

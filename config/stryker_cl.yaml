@@ -29,6 +29,11 @@ terrain_soil:
     loop_thread: false
     # Soil state file written by ~/save_soil and read by ~/load_soil; '~' is expanded [path]
     soil_state_file: "~/.ros/terrain_soil_state.npz"
+    vehicles:
+      # Names of several vehicles on one soil: inputs /<name>/joint_states and /<name>/odom, outputs under /terrain_soil/<name>/; [''] is one unnamed vehicle on the topics of msg_config/topics.yaml [-]
+      names: [""]
+      # Parameters file of each vehicle in vehicles.names order, whose vehicle.* section makes it (config/stryker_cl.yaml serves); '' is this node's own vehicle.* values; one entry serves every vehicle; '~' is expanded [path]
+      params_files: [""]
     vehicle:
       # URDF of the vehicle (README, "Vehicle from a URDF"): its wheels, joints, tire size and mass replace the defaults, values set in the parameters file replace the URDF's; '' is off; '~' is expanded [path]
       urdf_file: ""

@@ -32,7 +32,7 @@ from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import Float64MultiArray, String
 from terrain_soil.bridge.input_messages import pose_stamped_msg
 from terrain_soil.bridge.messages import decode_vehicle_totals, decode_wheel_snapshot
-from terrain_soil.bridge.topics import load_topic_config
+from terrain_soil.bridge.topics import load_topic_config, TopicConfig
 from terrain_soil.core.params import TerrainParams
 from terrain_soil.core.results import VEHICLE_FIELDS, WHEEL_FIELDS
 from terrain_soil.ros.message_types import MESSAGE_TYPES
@@ -113,8 +113,10 @@ class Outputs:
 class OutputCollector:
     """Subscribes to every output of the node on ``node`` and keeps them in :attr:`out`."""
 
-    def __init__(self, node: Node, wheel_names: Sequence[str]) -> None:
-        config = load_topic_config()
+    def __init__(
+        self, node: Node, wheel_names: Sequence[str], topics: TopicConfig | None = None
+    ) -> None:
+        config = topics or load_topic_config()
         reliable = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
         latched = QoSProfile(
             depth=1,
@@ -273,8 +275,9 @@ class Vehicle:
         drive: CircleDrive | None = None,
         pose_topic: str = '',
         pose_offset_xy: tuple[float, float] = (0.0, 0.0),
+        topics: TopicConfig | None = None,
     ) -> None:
-        topics = load_topic_config()
+        topics = topics or load_topic_config()
         self.node = node
         self.params = params
         self.drive = drive or CircleDrive()

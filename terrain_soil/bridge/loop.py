@@ -17,26 +17,32 @@ from __future__ import annotations
 import collections
 from collections.abc import Mapping
 from dataclasses import dataclass
-import enum
 import statistics
 import time
 from typing import Any
 
 from terrain_soil.bridge.inputs import InputStatus, InputTracker, Rejection
-from terrain_soil.bridge.messages import (
-    MessageTypes,
-    vehicle_totals_msg,
-    wheel_snapshot_msg,
-    wheel_wrench_msg,
+from terrain_soil.bridge.lanes import (
+    fleet_step_or_zero,
+    Lane,
+    LaneTick,
+    step_or_zero,
+    TickStatus,
+    wheels_of_lane,
 )
+from terrain_soil.bridge.messages import MessageTypes
 from terrain_soil.bridge.soil_map import SoilMapJob
 from terrain_soil.bridge.topics import TopicConfig
-from terrain_soil.core.model import ModelError, TerrainModel
+from terrain_soil.core.fleet import FleetModel
+from terrain_soil.core.fleet_params import fleet_vehicles
+from terrain_soil.core.model import TerrainModel
 from terrain_soil.core.params import ParamError, TerrainParams
 from terrain_soil.core.results import StepResult
 
 __all__ = [
     'CLOCK_RESET_POLICIES',
+    'Lane',
+    'LaneTick',
     'MAP_TILES_PER_TICK',
     'RATE_MIN_TICKS',
     'RATE_TOLERANCE',
@@ -45,6 +51,7 @@ __all__ = [
     'Tick',
     'TickStatus',
     'output_divider',
+    'fleet_step_or_zero',
     'step_or_zero',
     'wrench_wheels',
 ]
@@ -77,70 +84,6 @@ def wrench_wheels(tick: int, n_wheels: int, every: int) -> range:
     return range(tick % every, n_wheels, every)
 
 
-def step_or_zero(
-    model: TerrainModel, tracker: InputTracker, now_s: float, dt_s: float, stale_timeout_s: float
-) -> tuple[StepResult, bool, str | None]:
-    """
-    One update at ``now_s``: a model step with the tracker's inputs, or zero forces.
-
-    The inputs are stale when the oldest of them is more than ``stale_timeout_s``
-    away from ``now_s`` (either way) or one has not arrived; the step is at most
-    ``stale_timeout_s`` long, so that a stalled caller does not make one huge step.
-
-    Parameters
-    ----------
-    model : TerrainModel
-        The model to step.
-    tracker : InputTracker
-        Newest inputs.
-    now_s : float
-        Clock time of the update [s].
-    dt_s : float
-        Time since the previous update [s].
-    stale_timeout_s : float
-        ``stale_input_timeout_s`` [s].
-
-    Returns
-    -------
-    tuple
-        (result, stale, error): ``stale`` is True when the inputs were stale or
-        missing; ``error`` is the text of the error when the step failed (any
-        exception: a ModelError as it is, others with their type), else None.
-        Zero forces are returned then, and the model state is as before the step.
-
-    """
-    try:
-        states = None
-        if abs(tracker.input_age_s(now_s)) <= stale_timeout_s:
-            states = tracker.wheel_states(now_s)
-        if states is None:
-            return model.zero_result(), True, None
-    except Exception as err:  # noqa: B902 - no input may end the loop
-        return model.zero_result(), False, f'wheel states failed: {type(err).__name__}: {err}'
-    # A step that raises leaves the model state as it was (TerrainModel.step).
-    try:
-        result = model.step(min(dt_s, stale_timeout_s), states)
-    except ModelError as err:
-        return model.zero_result(), False, str(err)
-    except Exception as err:  # noqa: B902 - no input may end the loop
-        return model.zero_result(), False, f'model step failed: {type(err).__name__}: {err}'
-    return result, False, None
-
-
-class TickStatus(enum.Enum):
-    """What one update of the loop did."""
-
-    #: The model stepped with fresh inputs.
-    STEPPED = 'stepped'
-    #: Inputs stale or missing: zero forces at the current sinkage.
-    STALE = 'stale'
-    #: The model step failed: zero forces, the error in :attr:`Tick.error`.
-    MODEL_ERROR = 'model_error'
-    #: The clock jumped back (a simulator reset): inputs (and soil, unless kept) reset, nothing
-    #: goes out.
-    CLOCK_RESET = 'clock_reset'
-
-
 @dataclass(frozen=True)
 class Tick:
     """
@@ -169,6 +112,9 @@ class Tick:
         A queued parameter change that could not be applied on this tick.
     step_wall_s : float or None
         Wall time of the model step, None when the model did not step [s].
+    lanes : tuple of LaneTick
+        Each vehicle's part, in vehicle order (one for the one unnamed vehicle; none on
+        a clock reset). ``result`` and ``wrench_wheels`` are the first vehicle's.
 
     """
 
@@ -182,6 +128,7 @@ class Tick:
     soil_map: Any
     notice: str | None = None
     step_wall_s: float | None = None
+    lanes: tuple[LaneTick, ...] = ()
 
     @property
     def time_s(self) -> float:
@@ -194,21 +141,16 @@ class Tick:
         return self.result is not None
 
     def snapshot_msg(self, types: MessageTypes) -> Any:
-        """Build the all-wheel snapshot of this tick (model time, wheel table)."""
-        result = self.result
-        return wheel_snapshot_msg(types, result.time_s, result.wheel_names, result.wheel_table())
+        """Build the all-wheel snapshot of the first vehicle (model time, wheel table)."""
+        return self.lanes[0].snapshot_msg(types)
 
     def totals_msg(self, types: MessageTypes) -> Any:
-        """Build the vehicle totals of this tick."""
-        return vehicle_totals_msg(types, self.result.time_s, self.result.vehicle_row())
+        """Build the vehicle totals of the first vehicle."""
+        return self.lanes[0].totals_msg(types)
 
     def wrench_msgs(self, types: MessageTypes, frames: list[str]) -> list[tuple[int, Any]]:
-        """``(wheel index, WrenchStamped)`` of the wheels due on this tick, stamped at the tick."""
-        table = self.result.wheel_table()
-        return [
-            (i, wheel_wrench_msg(types, table, i, self.time_s, frames[i]))
-            for i in self.wrench_wheels
-        ]
+        """``(wheel index, WrenchStamped)`` of the first vehicle's wheels due on this tick."""
+        return self.lanes[0].wrench_msgs(types, frames, self.time_s)
 
 
 class LoopCore:
@@ -236,6 +178,15 @@ class LoopCore:
         the soil, energies and model time; 'keep' them, and take the jump as a
         new time origin of the inputs only.
 
+    With ``vehicles.names`` in the parameters (:mod:`terrain_soil.core.fleet_params`)
+    the loop steps a :class:`~terrain_soil.core.fleet.FleetModel`: one :class:`Lane`
+    per vehicle, each with its own inputs, topics and outputs, all on one soil.
+
+    Raises
+    ------
+    ParamError
+        For ``vehicles.*`` values that name no valid fleet (one line).
+
     """
 
     def __init__(
@@ -251,8 +202,25 @@ class LoopCore:
         if on_clock_reset not in CLOCK_RESET_POLICIES:
             raise ValueError(f"on_clock_reset must be 'reset' or 'keep', got {on_clock_reset!r}")
         self.on_clock_reset = on_clock_reset
-        self._model = TerrainModel(params)
-        self._tracker = InputTracker(params)
+        vehicles = fleet_vehicles(params)
+        if vehicles is None:
+            self._fleet = None
+            self._soil = self._model = TerrainModel(params)
+            models = {'': self._model}
+        else:
+            self._fleet = self._soil = FleetModel(vehicles, soil=params)
+            models = self._fleet.models
+            self._model = next(iter(models.values()))
+        self.lanes: list[Lane] = []
+        offset = 0
+        for name, model in models.items():
+            own = topics.for_vehicle(name)
+            frames = [own.wheel_frame_of(w) for w in model.wheel_names]
+            self.lanes.append(Lane(name, model, InputTracker(model.params), own, frames, offset))
+            offset += len(frames)
+        self._trackers = [lane.tracker for lane in self.lanes]
+        self._tracker = self._trackers[0]
+        self._by_name = {lane.name: lane.tracker for lane in self.lanes}
         self._topics = topics
         self._types = types
         self._fixed_rate_hz = rate_hz
@@ -269,19 +237,35 @@ class LoopCore:
         self.input_reset_log: list[tuple[int | None, str, float, float]] = []
         #: Jumps back of the clock that drives the ticks.
         self.clock_resets = 0
-        self.wheel_frames = [topics.wheel_frame_of(w) for w in self._model.wheel_names]
+        self.wheel_frames = self.lanes[0].wheel_frames
+        self._n_wheels = offset
         self._configure()
 
     # --- state -----------------------------------------------------------------------------
     @property
     def model(self) -> TerrainModel:
-        """Return the terrain model."""
+        """Return the terrain model: of the one vehicle, or of a fleet's first (one grid)."""
         return self._model
 
     @property
+    def soil_model(self) -> TerrainModel | FleetModel:
+        """Return what steps the soil: the model, or the fleet (reset, idle, save, load)."""
+        return self._soil
+
+    @property
+    def fleet(self) -> FleetModel | None:
+        """Return the fleet, or None for the one unnamed vehicle."""
+        return self._fleet
+
+    @property
     def tracker(self) -> InputTracker:
-        """Return the input tracker."""
+        """Return the input tracker: of the one vehicle, or of a fleet's first (see lanes)."""
         return self._tracker
+
+    @property
+    def vehicle_names(self) -> list[str]:
+        """Return the vehicle names (``['']`` for the one unnamed vehicle)."""
+        return [lane.name for lane in self.lanes]
 
     @property
     def params(self) -> TerrainParams:
@@ -319,15 +303,17 @@ class LoopCore:
         self._set_schedule(rate_hz)
         if self._observed_rate_hz is not None:
             self._follow_ticks()
-        tracker = self._tracker
-        tracker.max_speed_m_s = params['max_plausible_speed_m_s']
-        tracker.max_spin_rad_s = params['max_plausible_spin_rad_s']
-        tracker.max_yaw_rate_rad_s = params['max_plausible_yaw_rate_rad_s']
-        tracker.max_world_m = params['max_world_coordinate_m']
-        tracker.max_lead_s = max(1.0, params['stale_input_timeout_s'])
-        tracker.assume_rolling = bool(params['assume_rolling'])
-        # Live values (CG, weight, tire) for the loads and rolling spin; names are structural.
-        tracker.params = params
+        for lane in self.lanes:
+            tracker = lane.tracker
+            tracker.max_speed_m_s = params['max_plausible_speed_m_s']
+            tracker.max_spin_rad_s = params['max_plausible_spin_rad_s']
+            tracker.max_yaw_rate_rad_s = params['max_plausible_yaw_rate_rad_s']
+            tracker.max_world_m = params['max_world_coordinate_m']
+            tracker.max_lead_s = max(1.0, params['stale_input_timeout_s'])
+            tracker.assume_rolling = bool(params['assume_rolling'])
+            # Live values (CG, weight, tire) for the loads and rolling spin; names are
+            # structural. Each vehicle's own (a fleet's vehicle.* do not change live).
+            tracker.params = lane.model.params
 
     def _set_schedule(self, rate_hz: float) -> None:
         params = self._model.params
@@ -356,32 +342,47 @@ class LoopCore:
 
     # --- inputs ----------------------------------------------------------------------------
     def take_joint_state(
-        self, msg: Any, stamp_s: float, now_ns: int | None = None
+        self, msg: Any, stamp_s: float, now_ns: int | None = None, vehicle: str = ''
     ) -> InputStatus | Rejection:
         """
         Take a ``sensor_msgs/JointState`` (see :meth:`InputTracker.add_joint_state`).
 
         ``now_ns`` is the clock time of its arrival (stamps far ahead of it are
-        rejected); the time of the last tick when omitted. The same for the other inputs.
+        rejected); the time of the last tick when omitted. ``vehicle`` is the fleet
+        vehicle it is of (its name; '' for the one unnamed vehicle). The same for the
+        other inputs.
         """
-        return self._take(self._tracker.add_joint_state, msg, stamp_s, now_ns)
+        return self._take('add_joint_state', msg, stamp_s, now_ns, vehicle)
 
     def take_odometry(
-        self, msg: Any, stamp_s: float, now_ns: int | None = None
+        self, msg: Any, stamp_s: float, now_ns: int | None = None, vehicle: str = ''
     ) -> InputStatus | Rejection:
         """Take a ``nav_msgs/Odometry`` (see :meth:`InputTracker.add_odometry`)."""
-        return self._take(self._tracker.add_odometry, msg, stamp_s, now_ns)
+        return self._take('add_odometry', msg, stamp_s, now_ns, vehicle)
 
     def take_pose(
-        self, msg: Any, stamp_s: float, now_ns: int | None = None
+        self, msg: Any, stamp_s: float, now_ns: int | None = None, vehicle: str = ''
     ) -> InputStatus | Rejection:
         """Take a ``geometry_msgs/PoseStamped`` (see :meth:`InputTracker.add_pose`)."""
-        return self._take(self._tracker.add_pose, msg, stamp_s, now_ns)
+        return self._take('add_pose', msg, stamp_s, now_ns, vehicle)
+
+    def tracker_of(self, vehicle: str) -> InputTracker:
+        """
+        Return the input tracker of one vehicle ('' for the one unnamed vehicle).
+
+        Raises
+        ------
+        KeyError
+            For a name that is not one of :attr:`vehicle_names`.
+
+        """
+        return self._by_name[vehicle]
 
     def _take(
-        self, add: Any, msg: Any, stamp_s: float, now_ns: int | None
+        self, method: str, msg: Any, stamp_s: float, now_ns: int | None, vehicle: str
     ) -> InputStatus | Rejection:
-        tracker = self._tracker
+        tracker = self._by_name[vehicle]
+        add = getattr(tracker, method)
         if now_ns is not None:
             # The clock when the message arrived (the node's, or the bag's receive time): a
             # slow tick must not make the inputs that queued meanwhile look ahead of it.
@@ -405,7 +406,7 @@ class LoopCore:
         return status
 
     def _reset_soil(self) -> None:
-        self._model.reset()
+        self._soil.reset()
         self._map_job = None
 
     def input_reset_note(self, start_ns: int) -> str:
@@ -436,7 +437,7 @@ class LoopCore:
     def _apply_pending(self) -> str | None:
         changes, self._pending = self._pending, {}
         try:
-            self._model.update_parameters(changes)
+            self._soil.update_parameters(changes)
         except ParamError as err:
             return f'parameter change not applied: {err}'
         self._configure()
@@ -451,7 +452,8 @@ class LoopCore:
         with it, so that the inputs after the gap are not taken as ahead of the clock.
         """
         self._last_ns = int(now_ns)
-        self._tracker.clock_s = self._last_ns * 1e-9
+        for tracker in self._trackers:
+            tracker.clock_s = self._last_ns * 1e-9
 
     def tick(self, now_ns: int) -> Tick | None:
         """
@@ -466,13 +468,15 @@ class LoopCore:
         now_ns = int(now_ns)
         previous, self._last_ns = self._last_ns, now_ns
         dt_s = 1.0 / self._rate_hz if previous is None else (now_ns - previous) * 1e-9
-        self._tracker.clock_s = now_ns * 1e-9
+        for tracker in self._trackers:
+            tracker.clock_s = now_ns * 1e-9
         if dt_s < 0.0:
             if self.on_clock_reset == 'reset':
                 self._reset_soil()
             # The inputs follow the clock back: stamps count from it again.
-            self._tracker.stamp_offset_s = 0.0
-            self._tracker.clear()
+            for tracker in self._trackers:
+                tracker.stamp_offset_s = 0.0
+                tracker.clear()
             self.clock_resets += 1
             return Tick(
                 self._index, now_ns, dt_s, TickStatus.CLOCK_RESET, None, None, range(0), None
@@ -484,36 +488,59 @@ class LoopCore:
         notice = self._apply_pending() if self._pending else None
         now_s = now_ns * 1e-9
         started_s = time.perf_counter()
-        result, stale, error = step_or_zero(
-            self._model, self._tracker, now_s, dt_s, self.params['stale_input_timeout_s']
-        )
+        timeout_s = self.params['stale_input_timeout_s']
+        if self._fleet is None:
+            result, stale, error = step_or_zero(
+                self._model, self._tracker, now_s, dt_s, timeout_s
+            )
+            results, stales = [result], [stale]
+        else:
+            results, stales, error = fleet_step_or_zero(
+                self._fleet, self._trackers, now_s, dt_s, timeout_s
+            )
         step_wall_s = time.perf_counter() - started_s
-        status = (
-            TickStatus.STALE
-            if stale
-            else TickStatus.MODEL_ERROR
+        statuses = [
+            TickStatus.MODEL_ERROR
             if error is not None
+            else TickStatus.STALE
+            if stale
+            else TickStatus.STEPPED
+            for stale in stales
+        ]
+        status = (
+            TickStatus.MODEL_ERROR
+            if error is not None
+            else TickStatus.STALE
+            if all(stales)
             else TickStatus.STEPPED
         )
         index = self._index
         self._index += 1
-        wheels = wrench_wheels(index, len(self.wheel_frames), self._wrench_every)
+        # Staggered over the wheels of all vehicles, so that a fleet sends as few per tick.
+        wheels = wrench_wheels(index, self._n_wheels, self._wrench_every)
+        lanes = tuple(
+            LaneTick(lane.name, st, r, wheels_of_lane(wheels, lane.offset, len(lane.wheel_frames)))
+            for lane, st, r in zip(self.lanes, statuses, results)
+        )
         return Tick(
             index,
             now_ns,
             dt_s,
             status,
-            result,
+            results[0],
             error,
-            wheels,
+            lanes[0].wrench_wheels,
             self._advance_map(index, now_s),
             notice,
             step_wall_s if status is TickStatus.STEPPED else None,
+            lanes,
         )
 
     def _advance_map(self, index: int, now_s: float) -> Any:
         if index % self._map_every == 0 and self._map_job is None:
-            pose = self._tracker.vehicle_pose()
+            # Around the first vehicle whose pose is known.
+            poses = (t.vehicle_pose() for t in self._trackers)
+            pose = next((p for p in poses if p is not None), None)
             if pose is not None:
                 self._map_job = SoilMapJob(
                     self._model,

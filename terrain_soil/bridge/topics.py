@@ -42,6 +42,11 @@ _OUTPUTS = (
     'soil_map',
 )
 
+# Outputs of all vehicles of a fleet together; the rest are each vehicle's.
+_SHARED = ('diagnostics', 'soil_map')
+# The namespace of the outputs, inside which a fleet vehicle's own go.
+_OWN_PREFIX = '/terrain_soil/'
+
 
 class TopicConfigError(ValueError):
     """A topic config file that is missing a key or has a value out of its choices."""
@@ -204,6 +209,31 @@ class TopicConfig:
     def wheel_frame_of(self, wheel: str) -> str:
         """Return the frame of one wheel's wrench."""
         return self.wheel_frame.format(wheel=wheel)
+
+    def for_vehicle(self, name: str) -> TopicConfig:
+        """
+        Return the topics of one named vehicle of a fleet (``vehicles.names``).
+
+        Its inputs are in the namespace ``/<name>`` (``/lead/joint_states``), its
+        outputs under ``/terrain_soil/<name>/`` (``/terrain_soil/lead/vehicle``), its
+        wheel frames ``<name>/<wheel>``. The diagnostics and the soil map stay shared:
+        one array with a status per vehicle, one soil. '' returns this config.
+        """
+        if not name:
+            return self
+
+        def inside(spec: TopicSpec) -> TopicSpec:
+            topic = spec.topic
+            if not topic:
+                return spec
+            if topic.startswith(_OWN_PREFIX):
+                topic = f'{_OWN_PREFIX}{name}/{topic[len(_OWN_PREFIX):]}'
+            else:
+                topic = f'/{name}/{topic.lstrip("/")}'
+            return dataclasses.replace(spec, topic=topic)
+
+        own = {key: inside(getattr(self, key)) for key in _INPUTS + _OUTPUTS if key not in _SHARED}
+        return dataclasses.replace(self, **own, wheel_frame=f'{name}/{self.wheel_frame}')
 
     def with_pose_topic(self, topic: str) -> TopicConfig:
         """Return a copy with the separate PoseStamped input on ``topic`` ('' turns it off)."""

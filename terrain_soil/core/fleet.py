@@ -15,16 +15,29 @@ vehicles side by side compact the soil between them as one load. See docs/fleet.
 from __future__ import annotations
 
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Any
 
+import numpy as np
 from terrain_soil.core.grid import SoilGrid
 from terrain_soil.core.model import TerrainModel
 from terrain_soil.core.params import ParamError, TerrainParams
-from terrain_soil.core.results import StepResult
+from terrain_soil.core.results import MECHANISMS, StepResult
+from terrain_soil.core.snapshot import PendingModelSnapshot, PreparedState
+from terrain_soil.core.soil_state import (
+    check_grid_signature,
+    check_wheels,
+    read_soil_state,
+    SoilState,
+    write_soil_state,
+)
 from terrain_soil.core.soil_step import compact
 from terrain_soil.core.vehicle import ModelError, WheelStates
 
 __all__ = ['FleetModel', 'SHARED_SECTIONS']
+
+# The per-wheel fields of a saved state's model part.
+_ROW_FIELDS = ('energy_j', 'sinkage_m', 'force_x_n', 'force_y_n')
 
 #: Parameter sections every vehicle of a fleet shares: they define the one grid and soil.
 SHARED_SECTIONS = ('grid.', 'soil.', 'model.')
@@ -140,7 +153,109 @@ class FleetModel:
         """Let the soil rest for ``gap_s`` without a step (see :meth:`TerrainModel.idle`) [s]."""
         self._grid.shift_last_update(gap_s)
 
-    def step(self, dt_s: float, states: Mapping[str, WheelStates]) -> dict[str, StepResult]:
+    @property
+    def wheel_names(self) -> list[str]:
+        """Every vehicle's wheels (or tracks) as ``<vehicle>/<wheel>``, in output order."""
+        return [f'{n}/{w}' for n, m in self._models.items() for w in m.wheel_names]
+
+    @property
+    def params(self) -> TerrainParams:
+        """Return the first vehicle's parameters (the grid, soil and model values of all)."""
+        return next(iter(self._models.values())).params
+
+    @property
+    def relaxation_time_s(self) -> Any:
+        """Return the soil's deformation time constant(s) (see TerrainModel) [s]."""
+        return next(iter(self._models.values())).relaxation_time_s
+
+    def zero_results(self) -> dict[str, StepResult]:
+        """Zero-force results of every vehicle at its current sinkage (stale inputs)."""
+        return {n: m.zero_result() for n, m in self._models.items()}
+
+    def update_parameters(self, changes: Mapping[str, Any]) -> None:
+        """
+        Change non-structural soil or model parameters of every vehicle at once.
+
+        Raises
+        ------
+        ParamError
+            For a ``vehicle.*`` change (each vehicle's come from its own parameters),
+            or what :meth:`TerrainModel.update_parameters` refuses; no vehicle changes then.
+
+        """
+        own = sorted(k for k in changes if k.startswith('vehicle.'))
+        if own:
+            raise ParamError(
+                f'{", ".join(own)} cannot change on a fleet: the vehicle.* values of each '
+                'vehicle come from its vehicles.params_files entry; restart with new files'
+            )
+        models = list(self._models.values())
+        before = [m.params for m in models]
+        try:
+            for m in models:
+                m.update_parameters(changes)
+        except ParamError:
+            for m, p in zip(models, before):
+                m.update_parameters({k: p.values[k] for k in changes if k in p.values})
+            raise
+
+    # --- saved states --------------------------------------------------------------------
+    def begin_snapshot(self) -> PendingModelSnapshot:
+        """Start a save of the soil and every vehicle's state (wheels ``<vehicle>/<wheel>``)."""
+        parts = [m.model_part() for m in self._models.values()]
+        first = parts[0]
+        part = {
+            'time_s': first['time_s'],
+            'wheel_names': tuple(self.wheel_names),
+            **{k: np.concatenate([p[k] for p in parts]) for k in _ROW_FIELDS},
+        }
+        return PendingModelSnapshot(self._grid.begin_snapshot(first['time_s']), part)
+
+    def snapshot_state(self) -> SoilState:
+        """Copy the soil and every vehicle's state at once."""
+        return self.begin_snapshot().collect()
+
+    def save_state(self, path: str | Path) -> None:
+        """Write the soil and every vehicle's state atomically."""
+        write_soil_state(self.snapshot_state(), path)
+
+    def prepare_state(self, state: SoilState) -> PreparedState:
+        """
+        Check a saved state against this fleet and build its grid (touches nothing here).
+
+        Raises
+        ------
+        SoilStateError
+            For a state of another grid, or saved for other vehicles or wheels.
+
+        """
+        first = next(iter(self._models.values()))
+        check_grid_signature(state, self._grid.signature)
+        check_wheels(state, self.wheel_names, len(MECHANISMS))
+        return first.prepare_grid(state)
+
+    def swap_state(self, prepared: PreparedState) -> bool:
+        """Put a prepared state in place for every vehicle (see TerrainModel.swap_state)."""
+        model_state = True
+        start = 0
+        for m in self._models.values():
+            rows = slice(start, start + len(m.wheel_names))
+            start = rows.stop
+            model_state = m.swap_state(prepared, rows)
+        self._grid = prepared.grid
+        return model_state
+
+    def restore_state(self, state: SoilState) -> bool:
+        """Put a saved state in place; on an error nothing changes."""
+        return self.swap_state(self.prepare_state(state))
+
+    def load_state(self, path: str | Path) -> bool:
+        """Restore a state saved by :meth:`save_state` (read_soil_state, restore_state)."""
+        return self.restore_state(read_soil_state(path))
+
+    def step(
+        self, dt_s: float, states: Mapping[str, WheelStates | None]
+    ) -> dict[str, StepResult]:
         """
         Advance the soil by ``dt_s`` under every vehicle's wheels at once.
 
@@ -148,8 +263,10 @@ class FleetModel:
         ----------
         dt_s : float
             Step length, > 0 [s].
-        states : Mapping of str to WheelStates
-            Every vehicle's wheel states, by name (each in its model's wheel order).
+        states : Mapping of str to WheelStates or None
+            Every vehicle's wheel states, by name (each in its model's wheel order);
+            None for a vehicle without fresh inputs: it loads nothing and rests
+            (:meth:`TerrainModel.rest`), its clock kept with the others'.
 
         Returns
         -------
@@ -172,7 +289,9 @@ class FleetModel:
                 f'fleet step needs the wheel states of {", ".join(self._models)}; '
                 f'missing: {", ".join(missing) or "none"}, unknown: {", ".join(unknown) or "none"}'
             )
-        models = self._models
+        models = {n: m for n, m in self._models.items() if states[n] is not None}
+        if not models:
+            raise ModelError("fleet step with no vehicle's wheel states: nothing to step")
         loads = [self._each(n, m.load_soil, dt_s, states[n]) for n, m in models.items()]
         compacted, update = compact(self._grid, loads)
         responses = [
@@ -181,7 +300,10 @@ class FleetModel:
         ]
         update.apply(self._grid)
         self._n_elements = update.n_elements
-        return {n: m.commit(r) for (n, m), r in zip(models.items(), responses)}
+        done = {n: m.commit(r) for (n, m), r in zip(models.items(), responses)}
+        return {
+            n: done[n] if n in done else m.rest(loads[0].dt_s) for n, m in self._models.items()
+        }
 
     @staticmethod
     def _each(name: str, phase, *args):

@@ -226,6 +226,16 @@ class TerrainModel:
         self._energy = np.zeros((n, len(MECHANISMS)))
         self._patches = None
 
+    def rest(self, dt_s: float) -> StepResult:
+        """
+        Let the model time pass by ``dt_s`` with no load (a fleet vehicle without inputs).
+
+        The vehicle loads nothing and keeps its sinkage and energies; its clock keeps
+        up with the fleet's, which shares the soil. Returns its zero-force result.
+        """
+        self._time_s += float(dt_s)
+        return self.zero_result()
+
     def idle(self, gap_s: float) -> None:
         """
         Let the soil rest for ``gap_s`` without a step (a gap in the inputs).
@@ -251,17 +261,18 @@ class TerrainModel:
         :meth:`PendingModelSnapshot.collect` copies the soil in chunks under a lock
         while the model steps on (copy on write, :mod:`terrain_soil.core.snapshot`).
         """
-        return PendingModelSnapshot(
-            self._grid.begin_snapshot(self._time_s),
-            {
-                'time_s': self._time_s,
-                'wheel_names': tuple(self.wheel_names),
-                'energy_j': self._energy.copy(),
-                'sinkage_m': self._sinkage.copy(),
-                'force_x_n': self._force_x.copy(),
-                'force_y_n': self._force_y.copy(),
-            },
-        )
+        return PendingModelSnapshot(self._grid.begin_snapshot(self._time_s), self.model_part())
+
+    def model_part(self) -> dict[str, Any]:
+        """Copy the model part of a saved state: time, wheel names, energies, sinkage, forces."""
+        return {
+            'time_s': self._time_s,
+            'wheel_names': tuple(self.wheel_names),
+            'energy_j': self._energy.copy(),
+            'sinkage_m': self._sinkage.copy(),
+            'force_x_n': self._force_x.copy(),
+            'force_y_n': self._force_y.copy(),
+        }
 
     def snapshot_state(self) -> SoilState:
         """Copy the soil (relaxed to the model time) and model state at once."""
@@ -283,6 +294,10 @@ class TerrainModel:
 
         """
         self.check_state(state)
+        return self.prepare_grid(state)
+
+    def prepare_grid(self, state: SoilState) -> PreparedState:
+        """Build the grid of a saved state whose signature was checked (see prepare_state)."""
         time_s = state.time_s if state.has_model else self._time_s
         grid = self._new_grid()
         try:
@@ -293,9 +308,12 @@ class TerrainModel:
             ) from err
         return PreparedState(state, grid)
 
-    def swap_state(self, prepared: PreparedState) -> bool:
+    def swap_state(self, prepared: PreparedState, rows: slice | None = None) -> bool:
         """
         Put a prepared state in place of this one (fast): the ruts exactly, time, energies.
+
+        ``rows`` picks this model's wheels from the state's (a fleet's save holds all
+        vehicles' wheels); all of them when omitted.
 
         Returns
         -------
@@ -311,11 +329,12 @@ class TerrainModel:
         self._patches = None
         if not state.has_model:
             return False
+        rows = slice(None) if rows is None else rows
         self._time_s = float(state.time_s)
-        self._energy = np.array(state.energy_j, dtype=float)
-        self._sinkage = np.array(state.sinkage_m, dtype=float)
-        self._force_x = np.array(state.force_x_n, dtype=float)
-        self._force_y = np.array(state.force_y_n, dtype=float)
+        self._energy = np.array(state.energy_j[rows], dtype=float)
+        self._sinkage = np.array(state.sinkage_m[rows], dtype=float)
+        self._force_x = np.array(state.force_x_n[rows], dtype=float)
+        self._force_y = np.array(state.force_y_n[rows], dtype=float)
         return True
 
     def restore_state(self, state: SoilState) -> bool:

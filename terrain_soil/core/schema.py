@@ -104,6 +104,16 @@ SCHEMA: tuple[ParamSpec, ...] = (
     ParamSpec('soil_state_file', 'string', '~/.ros/terrain_soil_state.npz',
               "Soil state file written by ~/save_soil and read by ~/load_soil; '~' is "
               'expanded [path]'),
+    # --- vehicles (a fleet on one soil, docs/fleet.md) --------------------------
+    ParamSpec('vehicles.names', 'string_array', [''],
+              'Names of several vehicles on one soil: inputs /<name>/joint_states and '
+              "/<name>/odom, outputs under /terrain_soil/<name>/; [''] is one unnamed vehicle "
+              'on the topics of msg_config/topics.yaml [-]', structural=True),
+    ParamSpec('vehicles.params_files', 'string_array', [''],
+              'Parameters file of each vehicle in vehicles.names order, whose vehicle.* section '
+              "makes it (config/stryker_cl.yaml serves); '' is this node's own vehicle.* "
+              "values; one entry serves every vehicle; '~' is expanded [path]",
+              structural=True),
     # --- vehicle (Table 1) --------------------------------------------------
     ParamSpec('vehicle.urdf_file', 'string', '',
               'URDF of the vehicle (README, "Vehicle from a URDF"): its wheels, joints, tire '

@@ -33,6 +33,7 @@ __all__ = [
     'clock_note',
     'diagnostic_array',
     'diagnostic_statuses',
+    'input_status',
     'time_base_note',
 ]
 
@@ -337,6 +338,7 @@ def diagnostic_statuses(
     time_base_note: str = '',
     observed_rate_hz: float | None = None,
     ticked_by: str = 'timer',
+    vehicle: str = '',
 ) -> list[Status]:
     """
     Build the node's diagnostics: loop timing, inputs, soil grid.
@@ -372,6 +374,10 @@ def diagnostic_statuses(
     ticked_by : str, default 'timer'
         What calls the ticks: 'timer' (the node's timer, on its clock) or 'loop thread'
         (:mod:`terrain_soil.ros.loop_thread`, on a steady clock).
+    vehicle : str, default ''
+        The fleet vehicle whose tracker this is ('' for the one unnamed vehicle): its
+        inputs status is named ``terrain_soil: inputs (<vehicle>)`` (:func:`input_status`
+        gives the other vehicles').
 
     Returns
     -------
@@ -436,6 +442,54 @@ def diagnostic_statuses(
             0, f'{NODE_NAME}: loop', f'{window["achieved_rate_hz"]:.1f} Hz', loop_values
         )
 
+    inputs_status = input_status(
+        tracker,
+        window,
+        loop,
+        input_age_s=input_age_s,
+        stale_timeout_s=stale_timeout_s,
+        new_rejections=new_rejections,
+        pose_topic=pose_topic,
+        time_base_note=time_base_note,
+        vehicle=vehicle,
+    )
+
+    grid = model.grid
+    soil_values = {
+        'grid_memory_bytes': str(grid.memory_bytes),
+        'grid_memory_mib': f'{grid.memory_bytes / 2**20:.1f}',
+        'tiles': str(grid.n_tiles),
+        'resolution_m': f'{grid.resolution_m:g}',
+        'model_time_s': f'{model.time_s:.3f}',
+    }
+    soil_status = Status(
+        0,
+        f'{NODE_NAME}: soil',
+        f'{soil_values["grid_memory_mib"]} MiB in {grid.n_tiles} tiles',
+        soil_values,
+    )
+    return [loop_status, inputs_status, soil_status]
+
+
+def input_status(
+    tracker: InputTracker,
+    window: Mapping[str, float],
+    loop: LoopStats,
+    *,
+    input_age_s: float,
+    stale_timeout_s: float,
+    new_rejections: Mapping[str, int],
+    pose_topic: str,
+    time_base_note: str = '',
+    vehicle: str = '',
+) -> Status:
+    """
+    Build the inputs status of one vehicle (see :func:`diagnostic_statuses`).
+
+    ``vehicle`` names a fleet's vehicle ('' for the one unnamed vehicle): the status is
+    then ``terrain_soil: inputs (<vehicle>)``, one per vehicle in the one array.
+    """
+    name = f'{NODE_NAME}: inputs' + (f' ({vehicle})' if vehicle else '')
     pose_source = (
         'integrated odometry twist'
         if tracker.integrating_twist
@@ -465,7 +519,7 @@ def diagnostic_statuses(
     input_values['time_base'] = time_base_note
     if time_base_note:
         inputs_status = Status(
-            1, f'{NODE_NAME}: inputs', f'{time_base_note}: zero forces', input_values
+            1, name, f'{time_base_note}: zero forces', input_values
         )
     elif abs(input_age_s) > stale_timeout_s:
         # Stamps ahead of the clock are rejected (stamp_ahead), so the age reads inf then.
@@ -475,11 +529,11 @@ def diagnostic_statuses(
             if ahead
             else f'inputs stale (age {input_values["input_age_s"]} s > {stale_timeout_s:g} s)'
         )
-        inputs_status = Status(1, f'{NODE_NAME}: inputs', why + ': zero forces', input_values)
+        inputs_status = Status(1, name, why + ': zero forces', input_values)
     elif new_resets:
         inputs_status = Status(
             1,
-            f'{NODE_NAME}: inputs',
+            name,
             f'input stamps jumped back {new_resets} time(s) (simulator reset): soil reset',
             input_values,
         )
@@ -487,35 +541,21 @@ def diagnostic_statuses(
         kinds = ', '.join(f'{k} x{n}' for k, n in sorted(new_rejections.items()))
         inputs_status = Status(
             1,
-            f'{NODE_NAME}: inputs',
+            name,
             f'{n_new} inputs rejected ({kinds}): {input_values["last_rejection"]}',
             input_values,
         )
     elif input_values['missing_wheels']:
         inputs_status = Status(
             1,
-            f'{NODE_NAME}: inputs',
+            name,
             f'no spin rate yet for {input_values["missing_wheels"]}',
             input_values,
         )
     else:
-        inputs_status = Status(0, f'{NODE_NAME}: inputs', 'ok', input_values)
+        inputs_status = Status(0, name, 'ok', input_values)
 
-    grid = model.grid
-    soil_values = {
-        'grid_memory_bytes': str(grid.memory_bytes),
-        'grid_memory_mib': f'{grid.memory_bytes / 2**20:.1f}',
-        'tiles': str(grid.n_tiles),
-        'resolution_m': f'{grid.resolution_m:g}',
-        'model_time_s': f'{model.time_s:.3f}',
-    }
-    soil_status = Status(
-        0,
-        f'{NODE_NAME}: soil',
-        f'{soil_values["grid_memory_mib"]} MiB in {grid.n_tiles} tiles',
-        soil_values,
-    )
-    return [loop_status, inputs_status, soil_status]
+    return inputs_status
 
 
 def diagnostic_array(statuses: list[Status], stamp: object) -> DiagnosticArray:

@@ -37,7 +37,7 @@ import traceback
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import PoseStamped, WrenchStamped
+from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
 import rclpy
@@ -47,13 +47,11 @@ from rclpy.executors import Executor, ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos_overriding_options import QoSOverridingOptions
-from rclpy.utilities import remove_ros_args
 from sensor_msgs.msg import JointState, PointCloud2
-from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import Trigger
 from terrain_soil.bridge.inputs import InputStatus, InputTracker, Rejection
 from terrain_soil.bridge.loop import LoopCore, TickStatus
-from terrain_soil.bridge.messages import layout_yaml, stamp_to_s
+from terrain_soil.bridge.messages import stamp_to_s
 from terrain_soil.bridge.topics import load_topic_config, msg_config_dir, TopicConfig, TopicSpec
 from terrain_soil.core.model import TerrainModel
 from terrain_soil.core.params import NODE_NAME, ParamError, TerrainParams, validate
@@ -63,6 +61,7 @@ from terrain_soil.ros.diagnostics import (
     clock_note,
     diagnostic_array,
     diagnostic_statuses,
+    input_status,
     LoopStats,
     time_base_note,
 )
@@ -77,6 +76,8 @@ from terrain_soil.ros.parameters import (
     schema_changes,
 )
 from terrain_soil.ros.qos import qos_profile
+from terrain_soil.ros.signals import FirstInterrupt, ignore_signals, wants_help
+from terrain_soil.ros.vehicle_io import publisher_of, VehiclePublishers
 
 __all__ = ['TerrainSoilNode', 'USAGE', 'main', 'make_executor', 'spin']
 
@@ -141,7 +142,7 @@ class TerrainSoilNode(Node):
             TerrainParams.from_mapping(self._values), self._config, MESSAGE_TYPES
         )
         self._stats = LoopStats(1.0 / self._values['update_rate_hz'])
-        self._seen_counts: dict[str, int] = {}
+        self._seen_counts: dict[str, dict[str, int]] = {}
         self._log_next_s: dict[str, float] = {}
         # The loop core: held by the tick and the inputs, and by the services that touch it.
         self._lock = threading.Lock()
@@ -162,20 +163,18 @@ class TerrainSoilNode(Node):
         self._service_group = MutuallyExclusiveCallbackGroup()
         self._diagnostics_group = MutuallyExclusiveCallbackGroup()
 
-        names = self._core.model.wheel_names
-        self._wrench_pubs = [
-            self._publisher(WrenchStamped, self._config.wheel_wrench, wheel=w) for w in names
-        ]
-        self._snapshot_pub = self._publisher(Float64MultiArray, self._config.wheel_snapshot)
-        self._totals_pub = self._publisher(Float64MultiArray, self._config.vehicle_totals)
-        self._layout_pub = self._publisher(String, self._config.layout)
-        self._diagnostics_pub = self._publisher(DiagnosticArray, self._config.diagnostics)
-        self._map_pub = self._publisher(PointCloud2, self._config.soil_map)
-
-        self._subscription(JointState, self._config.joint_states, self._on_joint_state)
-        self._subscription(Odometry, self._config.odometry, self._on_odometry)
-        if self._config.pose.topic:
-            self._subscription(PoseStamped, self._config.pose, self._on_pose)
+        # One set of outputs and inputs per vehicle (one, or a fleet's: vehicles.names).
+        self._vehicle_pubs = [VehiclePublishers(self, lane) for lane in self._core.lanes]
+        self._diagnostics_pub = publisher_of(self, DiagnosticArray, self._config.diagnostics)
+        self._map_pub = publisher_of(self, PointCloud2, self._config.soil_map)
+        for lane in self._core.lanes:
+            for msg_type, spec, take in (
+                (JointState, lane.topics.joint_states, 'take_joint_state'),
+                (Odometry, lane.topics.odometry, 'take_odometry'),
+                (PoseStamped, lane.topics.pose, 'take_pose'),
+            ):
+                if spec.topic:
+                    self._subscription(msg_type, spec, self._on_input(spec.key, take, lane.name))
 
         for name, handler in (
             ('reset_soil', self._on_reset_soil),
@@ -212,18 +211,17 @@ class TerrainSoilNode(Node):
             clock=Clock(clock_type=ClockType.STEADY_TIME),
         )
 
-        # Latched (transient local): sent once, late subscribers still get it.
-        self._layout_pub.publish(String(data=layout_yaml(names, self._config)))
+        lanes = self._core.lanes
+        wheels = sum(len(lane.wheel_names) for lane in lanes)
+        fleet = f'{len(lanes)} vehicles ({", ".join(self._core.vehicle_names)}), ' * (
+            self._core.fleet is not None
+        )
         self.get_logger().info(
-            f'{len(names)} wheels at {self._values["update_rate_hz"]:g} Hz, grid '
+            f'{fleet}{wheels} wheels at {self._values["update_rate_hz"]:g} Hz, grid '
             f'{self._values["grid.resolution_m"]:g} m, topics from {msg_config_dir()}'
         )
 
     # --- set-up helpers ------------------------------------------------------------------
-    def _publisher(self, msg_type: Any, spec: TopicSpec, **names: str) -> Any:
-        """Create a publisher of one output of the topic config ({wheel} filled in)."""
-        return self.create_publisher(msg_type, spec.name(**names), qos_profile(spec.qos))
-
     def _subscription(self, msg_type: Any, spec: TopicSpec, callback: Any) -> Any:
         """Create a subscription of one input; its QoS may be overridden by parameters."""
         return self.create_subscription(
@@ -352,14 +350,18 @@ class TerrainSoilNode(Node):
         return None if codes is None else codes.terrain_map
 
     # --- inputs ------------------------------------------------------------------------
-    def _on_joint_state(self, msg: JointState) -> None:
-        self._take('joint_states', self._core.take_joint_state, msg)
+    def _on_input(self, key: str, method: str, vehicle: str) -> Callable[[Any], None]:
+        """Return the callback of one input of one vehicle ('' for the one unnamed vehicle)."""
+        topic = f'{vehicle}/{key}' if vehicle else key
 
-    def _on_odometry(self, msg: Odometry) -> None:
-        self._take('odometry', self._core.take_odometry, msg)
+        def take(msg: Any, stamp_s: float, now_ns: int | None) -> Any:
+            # The loop core's method looked up on each message (tests replace it).
+            take_input = getattr(self._core, method)
+            if vehicle:
+                return take_input(msg, stamp_s, now_ns, vehicle=vehicle)
+            return take_input(msg, stamp_s, now_ns)
 
-    def _on_pose(self, msg: PoseStamped) -> None:
-        self._take('pose', self._core.take_pose, msg)
+        return lambda msg: self._take(topic, take, msg)
 
     def _take(self, topic: str, take: Callable[[Any, float, Any], Any], msg: Any) -> None:
         stamp_s = stamp_to_s(msg.header.stamp)
@@ -457,10 +459,8 @@ class TerrainSoilNode(Node):
         self._stats.record(tick, time.perf_counter() - started_s, tick.step_wall_s)
 
     def _publish(self, tick: Any) -> None:
-        self._snapshot_pub.publish(tick.snapshot_msg(MESSAGE_TYPES))
-        self._totals_pub.publish(tick.totals_msg(MESSAGE_TYPES))
-        for i, msg in tick.wrench_msgs(MESSAGE_TYPES, self._core.wheel_frames):
-            self._wrench_pubs[i].publish(msg)
+        for pubs, lane_tick in zip(self._vehicle_pubs, tick.lanes):
+            pubs.publish(lane_tick, tick.time_s)
         if tick.soil_map is not None:
             self._map_pub.publish(tick.soil_map)
 
@@ -488,38 +488,57 @@ class TerrainSoilNode(Node):
         observed_rate_hz = self._core.observed_rate_hz
         # Read without the lock, so that diagnostics go out while a (slow) step runs: counts,
         # stamps and sizes, each read whole.
-        tracker = self._core.tracker
-        counts = dict(tracker.counts)
-        new = {
-            k: n - self._seen_counts.get(k, 0)
-            for k, n in counts.items()
-            if n > self._seen_counts.get(k, 0)
+        first, *others = self._core.lanes
+        window = self._stats.take_window(now_s)
+        inputs = {
+            'stale_timeout_s': self._values['stale_input_timeout_s'],
+            'time_base_note': self.time_base_note(),
         }
-        self._seen_counts = counts
         statuses = diagnostic_statuses(
-            self._stats.take_window(now_s),
+            window,
             self._stats,
-            tracker,
+            first.tracker,
             self._core.model,
             target_rate_hz=self._values['update_rate_hz'],
-            input_age_s=tracker.input_age_s(now_s),
-            stale_timeout_s=self._values['stale_input_timeout_s'],
-            new_rejections=new,
-            pose_topic=self._config.pose.topic,
+            input_age_s=first.tracker.input_age_s(now_s),
+            new_rejections=self._new_rejections(first),
+            pose_topic=first.topics.pose.topic,
             sim_time=clock.ros_time_is_active,
             clock_note=clock_note(clock.ros_time_is_active, now_s, frozen_s),
-            time_base_note=self.time_base_note(),
             observed_rate_hz=observed_rate_hz,
             ticked_by='loop thread' if self._loop_thread.driving else 'timer',
+            vehicle=first.name,
+            **inputs,
         )
+        # A fleet: one inputs status per vehicle, after the first's, in the one array.
+        statuses[2:2] = [
+            input_status(
+                lane.tracker,
+                window,
+                self._stats,
+                input_age_s=lane.tracker.input_age_s(now_s),
+                new_rejections=self._new_rejections(lane),
+                pose_topic=lane.topics.pose.topic,
+                vehicle=lane.name,
+                **inputs,
+            )
+            for lane in others
+        ]
         self._diagnostics_pub.publish(diagnostic_array(statuses, clock.now().to_msg()))
+
+    def _new_rejections(self, lane: Any) -> dict[str, int]:
+        """Count one vehicle's input rejections per kind since the previous diagnostics."""
+        counts = dict(lane.tracker.counts)
+        seen = self._seen_counts.get(lane.name, {})
+        self._seen_counts[lane.name] = counts
+        return {k: n - seen.get(k, 0) for k, n in counts.items() if n > seen.get(k, 0)}
 
     # --- services --------------------------------------------------------------------------
     def _on_reset_soil(
         self, request: Trigger.Request, response: Trigger.Response
     ) -> Trigger.Response:
         with self._lock:
-            self._core.model.reset()
+            self._core.soil_model.reset()
         response.success = True
         response.message = 'soil reset to undisturbed, energies to zero'
         return response
@@ -531,7 +550,7 @@ class TerrainSoilNode(Node):
         # Copy on write: the moment is taken under the lock in microseconds, the soil copied
         # in chunks of a millisecond each under it, the file written outside it.
         with self._lock:
-            pending = self._core.model.begin_snapshot()
+            pending = self._core.soil_model.begin_snapshot()
         try:
             write_soil_state(pending.collect(self._lock), path)
         except (OSError, ValueError) as err:
@@ -548,9 +567,9 @@ class TerrainSoilNode(Node):
         path = self.soil_state_path()
         try:
             # Read, validated and built into a grid off the loop; the loop waits for the swap.
-            prepared = self._core.model.prepare_state(read_soil_state(path))
+            prepared = self._core.soil_model.prepare_state(read_soil_state(path))
             with self._lock:
-                full = self._core.model.swap_state(prepared)
+                full = self._core.soil_model.swap_state(prepared)
         except (SoilStateError, OSError, ValueError) as err:
             response.success = False
             response.message = f'soil state unchanged: {err}'
@@ -602,35 +621,6 @@ def spin(node: TerrainSoilNode, executor: Executor) -> None:
             node.report_callback_error(err)
 
 
-def _wants_help(args: list[str]) -> bool:
-    """Tell whether ``-h`` or ``--help`` is among the arguments that are not ROS arguments."""
-    try:
-        plain = remove_ros_args(args)
-    except RuntimeError:
-        # Invalid ROS arguments: rclpy.init reports them.
-        return False
-    return any(a in ('-h', '--help') for a in plain[1:])
-
-
-def _ignore_signals() -> None:
-    """Ignore further SIGINT and SIGTERM: the node is shutting down already."""
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, signal.SIG_IGN)
-
-
-class _FirstInterrupt:
-    """A SIGINT handler that raises KeyboardInterrupt on the first signal only."""
-
-    def __init__(self) -> None:
-        self.seen = False
-
-    def __call__(self, signum: int, frame: Any) -> None:
-        """Raise KeyboardInterrupt the first time; later signals find the shutdown under way."""
-        if not self.seen:
-            self.seen = True
-            raise KeyboardInterrupt
-
-
 def main(args: list[str] | None = None) -> int:
     """
     Run the node until shutdown: ``ros2 run terrain_soil terrain_soil_node``.
@@ -657,12 +647,12 @@ def main(args: list[str] | None = None) -> int:
 
     """
     argv = list(sys.argv if args is None else args)
-    if _wants_help(argv):
+    if wants_help(argv):
         print(USAGE)
         return 0
     # rclpy's handler (installed by init) shuts the context down and then calls this one:
     # a second SIGINT while the first one's KeyboardInterrupt unwinds raises nothing.
-    previous = signal.signal(signal.SIGINT, _FirstInterrupt())
+    previous = signal.signal(signal.SIGINT, FirstInterrupt())
     try:
         rclpy.init(args=args)
     except RuntimeError as err:
@@ -678,7 +668,7 @@ def main(args: list[str] | None = None) -> int:
         rclpy.try_shutdown()
         return 2
     except (KeyboardInterrupt, ExternalShutdownException):
-        _ignore_signals()
+        ignore_signals()
         rclpy.try_shutdown()
         return 0
     executor = make_executor(node)
@@ -688,7 +678,7 @@ def main(args: list[str] | None = None) -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        _ignore_signals()
+        ignore_signals()
         executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
