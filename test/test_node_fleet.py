@@ -79,7 +79,8 @@ def test_two_vehicles_have_their_own_topics_and_one_diagnostics_array(tmp_path: 
         assert lead_ok, levels
         level, message, _ = h.out.diagnostic('inputs (m113)')
         assert level == 1 and 'stale' in message
-        # The fleet saves and loads as one.
+        # The fleet saves and loads as one (inputs stale by then: nothing steps meanwhile).
+        spin_for(h.executor, 0.7)
         saved = h.trigger('save_soil')
         assert saved.success, saved.message
         energy = h.node.core.fleet.models['lead'].model_part()['energy_j'].sum()

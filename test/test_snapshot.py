@@ -25,6 +25,7 @@ def _moment(model: TerrainModel) -> dict[str, Any]:
         'n': n,
         'keys': grid.tile_keys_array().copy(),
         'state': grid.state[:n].copy(),
+        'layout': grid.layout,
         'time_s': model.time_s,
         'energy': model.zero_result().energy_by_mechanism_j.copy(),
     }
@@ -39,7 +40,8 @@ def _assert_is_the_moment(state, moment: dict[str, Any]) -> None:
         state.last_update_s,
     )
     for k, field in enumerate(fields):
-        np.testing.assert_array_equal(field, moment['state'][..., k])
+        # The state holds every (layer, column): a coarse cell's element in each of its columns.
+        np.testing.assert_array_equal(field, moment['layout'].to_columns(moment['state'][..., k]))
     assert state.time_s == moment['time_s']
     np.testing.assert_array_equal(state.energy_j, moment['energy'])
 

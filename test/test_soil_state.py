@@ -367,7 +367,8 @@ def test_old_soil_only_file_loads_unverified_and_keeps_the_model_time(saved, tmp
     assert model.load_state(path) is False
     assert model.time_s == time_s
     np.testing.assert_array_equal(
-        model.grid.density[: model.grid.n_tiles], _arrays(saved[0])['density']
+        model.grid.layout.to_columns(model.grid.density[: model.grid.n_tiles]),
+        _arrays(saved[0])['density'],
     )
     model.step(0.005, _drive(TerrainModel(single_wheel_params()), seconds=0.005)[0])
 

@@ -75,8 +75,8 @@ def _rutted(model, depth_gain_kg_m3, layers):
         for ty in (-1, 0):
             slot = grid.tile_slot(tx, ty)
             for k in layers:
-                grid.density[slot, k, :] += depth_gain_kg_m3
-                grid.plastic_density[slot, k, :] += depth_gain_kg_m3
+                grid.layer_values(grid.density, k)[slot] += depth_gain_kg_m3
+                grid.layer_values(grid.plastic_density, k)[slot] += depth_gain_kg_m3
     assert t > 0
     return model
 
@@ -123,20 +123,21 @@ def _set_rut(model, rut_depth_m, x_end_m=math.inf):
     """
     grid = model.grid
     t = grid.tile_cells
-    local = np.arange(grid.cells_per_tile)
     top = grid.layer_bottoms_m[4]
     for tx in range(-2, 2):
         for ty in (-1, 0):
             slot = grid.tile_slot(tx, ty)
-            cx = tx * t + local % t
             for k in range(5):
+                # The layer's own cells, each at its anchor column.
+                local = grid.layout.element_column[grid.layout.layer_slice(k)]
+                cx = tx * t + local % t
                 level = int(grid.layer_level[k])
                 cell_end_m = (((cx >> level) + 1) << level) * grid.resolution_m
                 h = grid.layer_thickness_m[k]
                 density = grid.initial_density_kg_m3 * h / (h - rut_depth_m * h / top)
                 behind = cell_end_m <= x_end_m
-                grid.density[slot, k, behind] = density
-                grid.plastic_density[slot, k, behind] = density
+                grid.layer_values(grid.density, k)[slot, behind] = density
+                grid.layer_values(grid.plastic_density, k)[slot, behind] = density
 
 
 def test_wedge_forms_below_the_surface_ahead():

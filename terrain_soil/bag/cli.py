@@ -16,6 +16,7 @@ import sys
 from terrain_soil.bag.errors import BagEvalError, EXIT_REFUSED
 from terrain_soil.bag.evaluate import evaluate_bag
 from terrain_soil.bridge.loop import CLOCK_RESET_POLICIES
+from terrain_soil.core.fleet_params import fleet_names
 from terrain_soil.core.params import (
     load_params_file,
     ParamError,
@@ -43,7 +44,8 @@ def build_parser() -> argparse.ArgumentParser:
         type=Path,
         default=None,
         help="the vehicle's URDF (sets vehicle.urdf_file): wheels, joints, tire size and mass "
-        'from it, values set in --params over them',
+        'from it, values set in --params over them (one vehicle only: a fleet of '
+        'vehicles.names takes each URDF from its params file)',
     )
     p.add_argument(
         '--out',
@@ -59,8 +61,12 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="model step rate in bag time [Hz] (default: the parameters' update_rate_hz)",
     )
-    p.add_argument('--joint-topic', default=None, help='sensor_msgs/msg/JointState topic')
-    p.add_argument('--odom-topic', default=None, help='nav_msgs/msg/Odometry topic')
+    p.add_argument(
+        '--joint-topic', default=None, help='sensor_msgs/msg/JointState topic (one vehicle only)'
+    )
+    p.add_argument(
+        '--odom-topic', default=None, help='nav_msgs/msg/Odometry topic (one vehicle only)'
+    )
     p.add_argument(
         '--pose-topic',
         default=None,
@@ -100,11 +106,24 @@ def _urdf_notes(params_file: Path, params: TerrainParams, overridden: list[str])
         )
 
 
+def _refuse_urdf_with_fleet(params_file: Path) -> None:
+    """Refuse ``--urdf`` (one vehicle) for a parameters file that names several vehicles."""
+    names = fleet_names(TerrainParams(load_params_file(params_file)[0]))
+    if names:
+        raise BagEvalError(
+            f'--urdf gives one vehicle, but vehicles.names in {params_file} gives '
+            f'{len(names)} ({", ".join(names)}); set vehicle.urdf_file in the params file of '
+            'each vehicle (vehicles.params_files) instead'
+        )
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``terrain-soil-eval``; 0 on success, 2 for a bag or option it refuses, 130 on SIGINT."""
     args = build_parser().parse_args(argv)
     try:
         urdf = {} if args.urdf is None else {'vehicle.urdf_file': str(args.urdf)}
+        if urdf:
+            _refuse_urdf_with_fleet(args.params)
         values, overridden = load_params_file(args.params, overrides=urdf)
         params = TerrainParams(values)
         _urdf_notes(args.params, params, overridden)
@@ -144,6 +163,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         f'{s["distance_m"]:.2f} m driven, {1e-3 * s["energy_j"]:.2f} kJ into the soil, '
         f'max sinkage {1e3 * s["max_sinkage_m"]:.1f} mm'
     )
+    for name, v in s.get('vehicles', {}).get('per_vehicle', {}).items():
+        print(
+            f'  {name}: {(v["distance_m"] or 0.0):.2f} m driven, '
+            f'{1e-3 * (v["energy_j"] or 0.0):.2f} kJ into the soil'
+        )
     print(
         f'speed: {result.ms_per_step:.2f} ms per step (reading + stepping + writing), '
         f'real-time factor {result.real_time_factor:.2f}x'

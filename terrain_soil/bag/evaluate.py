@@ -54,10 +54,17 @@ import time
 from typing import Any, NamedTuple, TextIO
 
 from terrain_soil.bag.errors import BagEvalError
+from terrain_soil.bag.fleet_eval import fleet_topics_summary, merged_counts, record_fleet_tick
+from terrain_soil.bag.fleet_inputs import check_fleet_joints, fleet_in_bag, FleetTopics
 from terrain_soil.bag.reader import BagInputs, InputMessage, open_inputs, read_robot_description
-from terrain_soil.bag.writer import BackgroundBagWriter, OUTPUT_BAG_NAME, OutputBagWriter
+from terrain_soil.bag.run_notes import run_notes
+from terrain_soil.bag.writer import (
+    BackgroundBagWriter,
+    OUTPUT_BAG_NAME,
+    OutputBagWriter,
+    VehicleOutputs,
+)
 from terrain_soil.bridge.loop import LoopCore, TickStatus
-from terrain_soil.bridge.rolling import ASSUMED_ROLLING_NOTE
 from terrain_soil.bridge.topics import load_topic_config
 from terrain_soil.bridge.vehicle_description import (
     params_from_description,
@@ -65,6 +72,7 @@ from terrain_soil.bridge.vehicle_description import (
 )
 from terrain_soil.core.params import ParamError, SCHEMA, TerrainParams
 from terrain_soil.core.terrain_codes_out import code_names
+from terrain_soil.report.fleet_log import FleetLog
 from terrain_soil.report.log import ResultLog
 from terrain_soil.report.outputs import PLOT_NAMES, write_outputs
 from terrain_soil.report.summary import summarize
@@ -426,7 +434,9 @@ def evaluate_bag(
     rate_hz : float, optional
         Step rate; ``update_rate_hz`` of the parameters when omitted [Hz].
     joint_topic, odom_topic, pose_topic : str, optional
-        Input topics (see :func:`~terrain_soil.bag.reader.select_topics`).
+        Input topics (see :func:`~terrain_soil.bag.reader.select_topics`); one vehicle only:
+        a fleet (``vehicles.names``) is read from each vehicle's topics
+        (:mod:`~terrain_soil.bag.fleet_inputs`) into outputs per vehicle (docs/bag_eval.md).
     progress : TextIO, optional
         Stream for the progress bar, drawn only when it is a terminal.
     plots : bool, default True
@@ -470,10 +480,15 @@ def evaluate_bag(
             f'--rate-hz must be between {low:g} and {high:g} Hz (the range of '
             f'update_rate_hz), got {rate_hz!r}'
         )
-    params, vehicle_notes = _bag_vehicle(bag, params, params_given)
+    # With vehicles.names, each vehicle's topics and params file (docs/bag_eval.md).
+    fleet = fleet_in_bag(
+        params, joint_topic=joint_topic, odom_topic=odom_topic, pose_topic=pose_topic
+    )
+    params, vehicle_notes = _bag_vehicle(bag, params, params_given if fleet is None else None)
     if assume_rolling and not params['assume_rolling']:
         params = params.replace({'assume_rolling': True})
     rolling = bool(params['assume_rolling'])
+    choose = None if fleet is None else FleetTopics(fleet, assume_rolling=rolling)
     wall0 = time.perf_counter()
     with open_inputs(
         bag,
@@ -481,10 +496,13 @@ def evaluate_bag(
         odom_topic=odom_topic,
         pose_topic=pose_topic,
         assume_rolling=rolling,
+        choose=choose,
     ) as inputs:
         inputs.notes[:0] = vehicle_notes
-        if not rolling:
+        if not rolling and fleet is None:
             _check_wheel_joints(inputs, params)
+        elif not rolling:
+            check_fleet_joints(inputs, fleet)
         if inputs.exhausted:
             _check_span(bag, inputs, 1e9 / rate, rate)
         out = Path(out_dir)
@@ -494,7 +512,7 @@ def evaluate_bag(
             shutil.rmtree(stage, ignore_errors=True)
             stage.mkdir()
             result = _evaluate_into(
-                stage, inputs, params, rate, progress, plots, bag, wall0, on_clock_reset
+                stage, inputs, params, rate, progress, plots, bag, wall0, on_clock_reset, choose
             )
             _commit(stage, out)
         except OSError as err:
@@ -541,6 +559,7 @@ def _evaluate_into(
     bag: str | Path,
     wall0: float,
     on_clock_reset: str,
+    fleet: FleetTopics | None = None,
 ) -> EvalResult:
     """Run the loop over the bag's inputs as they are read; write every output into ``stage``."""
     start_ns = inputs.start_ns
@@ -551,24 +570,32 @@ def _evaluate_into(
         if 'fork' in multiprocessing.get_all_start_methods()
         else OutputBagWriter
     )
-    writer = writer_class(stage / OUTPUT_BAG_NAME, params)
+    own = None if fleet is None else fleet.vehicles
+    vehicles = own and [VehicleOutputs(v.topics, tuple(v.params.wheel_names)) for v in own]
+    writer = writer_class(stage / OUTPUT_BAG_NAME, params, vehicles=vehicles)
     core = LoopCore(
         params, load_topic_config(), writer.types, rate_hz=rate, on_clock_reset=on_clock_reset
     )
     take = {'joint': core.take_joint_state, 'odom': core.take_odometry, 'pose': core.take_pose}
-    core.tracker.stamps_are_receive_times = inputs.stamps_from_receive_time
+    for lane in core.lanes:
+        lane.tracker.stamps_are_receive_times = inputs.stamps_from_receive_time
     stale_timeout = params['stale_input_timeout_s']
     bar = _Progress(_n_steps(start_ns, step_ns, inputs.estimated_end_ns) + 1, progress)
     model_errors = stale_ticks = n_ticks = 0
     gaps: list[tuple[int, int]] = []
     soil_codes = core.model.grid.soil_codes
-    log = ResultLog(
-        params.wheel_names,
-        csv_path=stage / 'wheels.csv',
-        max_rows=PLOT_ROWS,
-        terrain_codes=None if soil_codes is None else code_names(soil_codes),
-        distance_from_twist=core.tracker.assume_rolling,
-    )
+    log_options = {
+        'csv_path': stage / 'wheels.csv',
+        'max_rows': PLOT_ROWS,
+        'terrain_codes': None if soil_codes is None else code_names(soil_codes),
+        'distance_from_twist': core.tracker.assume_rolling,
+    }
+    fleet_log = None
+    if fleet is None:
+        log = ResultLog(params.wheel_names, **log_options)
+    else:
+        fleet_log = FleetLog([(ln.name, ln.wheel_names) for ln in core.lanes], **log_options)
+        log = fleet_log.log
     try:
         writer.write_layout(start_ns)
         plan = _plan_ticks(inputs.messages(), start_ns, step_ns, stale_timeout * 1e9)
@@ -579,19 +606,22 @@ def _evaluate_into(
                 gaps.append((skipped_ns, gap_from_ns))
             # Every message received up to this tick is taken first, as the node's executor would.
             for item in batch:
-                take[item.kind](item.msg, item.stamp_s, item.log_time_ns)
+                take[item.kind](item.msg, item.stamp_s, item.log_time_ns, item.vehicle)
             tick = core.tick(now_ns)
             n_ticks += 1
             model_errors += tick.status is TickStatus.MODEL_ERROR
             stale_ticks += tick.status is TickStatus.STALE
-            log.add(
-                (now_ns - start_ns) * 1e-9,
-                tick.result,
-                core.tracker.vehicle_pose(),
-                tick.status is TickStatus.STALE,
-                speed_m_s=core.tracker.body_speed_m_s(),
-            )
-            writer.write_step(now_ns, tick.result, wrench_wheels=tick.wrench_wheels)
+            if fleet_log is not None:
+                record_fleet_tick(fleet_log, writer, core, tick, (now_ns - start_ns) * 1e-9)
+            else:
+                log.add(
+                    (now_ns - start_ns) * 1e-9,
+                    tick.result,
+                    core.tracker.vehicle_pose(),
+                    tick.status is TickStatus.STALE,
+                    speed_m_s=core.tracker.body_speed_m_s(),
+                )
+                writer.write_step(now_ns, tick.result, wrench_wheels=tick.wrench_wheels)
             if tick.soil_map is not None:
                 writer.write_map(now_ns, tick.soil_map)
             bar.update(k + 1)
@@ -608,57 +638,27 @@ def _evaluate_into(
     tracker, model = core.tracker, core.model
     duration_s = (inputs.end_ns - start_ns) * 1e-9
     skipped_s = sum(g for g, _ in gaps) * 1e-9
-    if tracker.assume_rolling:
-        inputs.notes.append(ASSUMED_ROLLING_NOTE)
-        if inputs.selection.joint_topic:
-            inputs.notes.append(
-                f'joint states: spin rates of {inputs.selection.joint_topic} ignored (assumed '
-                'rolling); their steer angles used'
-            )
-    if tracker.ignored_joints:
-        ignored = ', '.join(sorted(tracker.ignored_joints))
-        inputs.notes.append(f'joint states: ignored non-wheel joints {ignored}')
-    if tracker.integrating_twist:
-        inputs.notes.append('odometry: pose is zero or frozen; integrated the twist')
-    if core.input_reset_log:
-        inputs.notes.append(core.input_reset_note(start_ns))
-    if gaps:
-        longest_ns, from_ns = max(gaps)
-        inputs.notes.append(
-            f'skipped {len(gaps)} gap(s) in the inputs, longest {longest_ns * 1e-9:.2f} s at '
-            f't={(from_ns - start_ns) * 1e-9:.2f} s: nothing written for them, the soil relaxed '
-            'over them'
-        )
-    if stale_ticks == n_ticks:
-        cause = (
-            'joint states have no velocity for the wheel joints'
-            if tracker.counts.get('missing_velocity') and tracker.missing_wheels()
-            else "check the bag's stamps"
-        )
-        inputs.notes.append(
-            f'every step had stale or missing inputs (older than {stale_timeout:g} s): '
-            f'zero forces throughout; {cause}'
-        )
-    if tracker.counts:
-        counted = ', '.join(f'{kind} {n}' for kind, n in sorted(tracker.counts.items()))
-        inputs.notes.append(f'input rejections: {counted}')
-    missing = tracker.missing_wheels()
-    if missing:
-        inputs.notes.append(f'joint states: no spin joint seen for {", ".join(missing)}')
+    selections = {'': inputs.selection} if fleet is None else fleet.selections
+    inputs.notes += run_notes(
+        core,
+        {name: s.joint_topic for name, s in selections.items()},
+        start_ns=start_ns,
+        gaps=gaps,
+        all_stale=stale_ticks == n_ticks,
+        stale_timeout_s=stale_timeout,
+    )
+    trackers = [lane.tracker for lane in core.lanes]
+    topics = fleet_topics_summary(selections)
     extra = {
         'bag': Path(bag).name,
         'storage': inputs.storage,
-        'topics': {
-            'joint_states': inputs.selection.joint_topic,
-            'odometry': inputs.selection.odom_topic,
-            'pose': inputs.selection.pose_topic,
-        },
-        'integrated_twist': bool(tracker.integrating_twist),
+        'topics': topics[''] if fleet is None else topics,
+        'integrated_twist': any(t.integrating_twist for t in trackers),
         'assumed_rolling': bool(tracker.assume_rolling),
         'shear_measured': not tracker.assume_rolling,
         'distance_from': 'twist' if tracker.assume_rolling else 'pose',
         'stamps_from_receive_time': inputs.stamps_from_receive_time,
-        'ignored_joints': sorted(tracker.ignored_joints),
+        'ignored_joints': sorted(set().union(*(t.ignored_joints for t in trackers))),
         'model_resets': core.input_resets,
         'model_errors': model_errors,
         'skipped_gaps_s': skipped_s,
@@ -667,9 +667,11 @@ def _evaluate_into(
         'notes': inputs.notes,
         'tool': TOOL,
     }
-    summary = summarize(
-        log, duration_s=duration_s, rate_hz=rate, rejections=tracker.counts, extra=extra
-    )
+    options = {'duration_s': duration_s, 'rate_hz': rate, 'rejections': merged_counts(core)}
+    if fleet_log is None:
+        summary = summarize(log, **options, extra=extra)
+    else:
+        summary = fleet_log.summarize(**options, extra=extra)
     files = write_outputs(stage, log, summary, model if plots else None, title=Path(bag).name)
     files.insert(0, stage / OUTPUT_BAG_NAME)
     return EvalResult(log, summary, files, wall_loop, n_ticks, duration_s)

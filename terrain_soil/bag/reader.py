@@ -9,7 +9,8 @@ from __future__ import annotations
 
 from collections import deque
 from collections.abc import Callable, Iterator, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -37,6 +38,7 @@ __all__ = [
     'InputMessage',
     'TopicSelection',
     'bag_topics',
+    'input_kinds',
     'iter_messages',
     'open_inputs',
     'read_bag_metadata',
@@ -163,6 +165,10 @@ class TopicSelection:
     notes: tuple[str, ...] = ()
 
 
+#: ``choose`` of :func:`open_inputs`: the bag's topics -> (selection, {topic: (kind, vehicle)}).
+Chooser = Callable[[dict[str, tuple[str, int]]], tuple[TopicSelection, dict[str, tuple[str, str]]]]
+
+
 def _describe_topics(topics: dict[str, tuple[str, int]]) -> str:
     if not topics:
         return 'no topics'
@@ -278,12 +284,13 @@ PREFIX_MAX_MESSAGES = 20_000
 
 @dataclass(frozen=True)
 class InputMessage:
-    """One input message: receive time, kind ('joint', 'odom', 'pose'), header stamp, message."""
+    """One input message: receive time, kind ('joint', 'odom', 'pose'), stamp, message, vehicle."""
 
     log_time_ns: int
     kind: str
     stamp_s: float
     msg: Any
+    vehicle: str = ''
 
 
 @dataclass
@@ -353,7 +360,7 @@ class BagInputs:
             return
         for item in self._rest:
             if self.stamps_from_receive_time:
-                item = InputMessage(item.log_time_ns, item.kind, item.log_time_ns * 1e-9, item.msg)
+                item = replace(item, stamp_s=item.log_time_ns * 1e-9)
             self.end_ns = item.log_time_ns
             yield item
         self.exhausted = True
@@ -427,6 +434,7 @@ def open_inputs(
     odom_topic: str | None = None,
     pose_topic: str | None = None,
     assume_rolling: bool = False,
+    choose: Chooser | None = None,
 ) -> BagInputs:
     """
     Open the input messages of a rosbag2 bag (MCAP or sqlite3) for one streaming pass.
@@ -449,6 +457,9 @@ def open_inputs(
         Topics named on the command line (see :func:`select_topics`).
     assume_rolling : bool, default False
         Joint states are optional (see :func:`select_topics`).
+    choose : callable, optional
+        ``choose(topics) -> (selection, {topic: (kind, vehicle)})`` in place of
+        :func:`select_topics`: the topics of several vehicles (:mod:`.fleet_inputs`).
 
     Returns
     -------
@@ -477,9 +488,9 @@ def open_inputs(
             f'({detail}); its metadata names {_metadata_topics(_metadata_or_none(path))}'
         ) from err
     try:
-        return _open_inputs(
-            reader, path, fallback, joint_topic, odom_topic, pose_topic, assume_rolling
-        )
+        flags = {'joint_topic': joint_topic, 'odom_topic': odom_topic, 'pose_topic': pose_topic}
+        choose = choose or partial(_chosen, **flags, assume_rolling=assume_rolling)
+        return _open_inputs(reader, path, fallback, choose)
     except BaseException:
         reader.close()
         raise
@@ -489,7 +500,7 @@ def _decoded(
     reader: AnyReader,
     path: Path,
     fallback: Typestore,
-    kinds: dict[str, str],
+    kinds: dict[str, tuple[str, str]],
     topics: dict[str, tuple[str, int]],
 ) -> Iterator[InputMessage]:
     """Decode the input messages one by one; a corrupt file becomes one BagEvalError line."""
@@ -500,7 +511,8 @@ def _decoded(
         for conn, log_ns, raw in reader.messages(connections=connections):
             msg = decode(raw, conn.msgtype, conn.topic)
             count += 1
-            yield InputMessage(int(log_ns), kinds[conn.topic], stamp_to_s(msg.header.stamp), msg)
+            kind, vehicle = kinds[conn.topic]
+            yield InputMessage(int(log_ns), kind, stamp_to_s(msg.header.stamp), msg, vehicle)
     except BagEvalError:
         raise
     except Exception as err:  # noqa: BLE001 - a truncated or corrupt file becomes one line
@@ -511,33 +523,31 @@ def _decoded(
         ) from err
 
 
-def _open_inputs(
-    reader: AnyReader,
-    path: Path,
-    fallback: Typestore,
-    joint_topic: str | None,
-    odom_topic: str | None,
-    pose_topic: str | None,
-    assume_rolling: bool = False,
-) -> BagInputs:
+def input_kinds(selection: TopicSelection, vehicle: str = '') -> dict[str, tuple[str, str]]:
+    """Return ``topic -> (kind, vehicle)`` of a selection's topics: odometry, joints, pose."""
+    pairs = (
+        ('odom', selection.odom_topic),
+        ('joint', selection.joint_topic),
+        ('pose', selection.pose_topic),
+    )
+    return {topic: (kind, vehicle) for kind, topic in pairs if topic}
+
+
+def _chosen(
+    topics: dict[str, tuple[str, int]], **flags: Any
+) -> tuple[TopicSelection, dict[str, tuple[str, str]]]:
+    selection = select_topics(topics, **flags)
+    return selection, input_kinds(selection)
+
+
+def _open_inputs(reader: AnyReader, path: Path, fallback: Typestore, choose: Chooser) -> BagInputs:
     topics = _topic_counts(reader)
     storage = _storage_of(path)
     if not topics:
         raise BagEvalError(f'{path} is an empty bag ({storage}): it has no topics')
     if sum(count for _, count in topics.values()) == 0:
         raise BagEvalError(f'{path} is an empty bag ({storage}): {_describe_topics(topics)}')
-    selection = select_topics(
-        topics,
-        joint_topic=joint_topic,
-        odom_topic=odom_topic,
-        pose_topic=pose_topic,
-        assume_rolling=assume_rolling,
-    )
-    kinds = {selection.odom_topic: 'odom'}
-    if selection.joint_topic:
-        kinds[selection.joint_topic] = 'joint'
-    if selection.pose_topic:
-        kinds[selection.pose_topic] = 'pose'
+    selection, kinds = choose(topics)
     for topic in kinds:
         if topics[topic][1] == 0:
             raise BagEvalError(
@@ -593,10 +603,7 @@ def _check_stamp_base(inputs: BagInputs) -> None:
             f"header stamps are {offset:.3f} s {'behind' if offset > 0 else 'ahead of'} the bag's "
             'receive times (another clock); stamps taken from the receive times'
         )
-        inputs.prefix[:] = [
-            InputMessage(m.log_time_ns, m.kind, m.log_time_ns * 1e-9, m.msg)
-            for m in inputs.prefix
-        ]
+        inputs.prefix[:] = [replace(m, stamp_s=m.log_time_ns * 1e-9) for m in inputs.prefix]
 
 
 def iter_messages(

@@ -10,6 +10,7 @@ another core; :func:`write_input_bag` writes a scenario as a simulator would rec
 from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
 import math
 import multiprocessing
 from pathlib import Path
@@ -36,10 +37,57 @@ from terrain_soil.bridge.topics import load_topic_config, TopicConfig
 from terrain_soil.core.params import TerrainParams
 from terrain_soil.core.results import StepResult, VEHICLE_FIELDS, WHEEL_FIELDS
 
-__all__ = ['OUTPUT_BAG_NAME', 'BackgroundBagWriter', 'OutputBagWriter', 'write_input_bag']
+__all__ = [
+    'OUTPUT_BAG_NAME',
+    'BackgroundBagWriter',
+    'OutputBagWriter',
+    'VehicleOutputs',
+    'write_input_bag',
+]
 
 #: Folder of the output bag inside an output folder.
 OUTPUT_BAG_NAME = 'outputs'
+
+
+@dataclass(frozen=True)
+class VehicleOutputs:
+    """
+    The output topics of one vehicle of a fleet: its topic config and wheel names.
+
+    Attributes
+    ----------
+    topics : TopicConfig
+        Its topics (:meth:`~terrain_soil.bridge.topics.TopicConfig.for_vehicle`).
+    wheel_names : tuple of str
+        Its wheels (or tracks), in the order of its rows.
+
+    """
+
+    topics: TopicConfig
+    wheel_names: tuple[str, ...]
+
+
+class _Lane:
+    """One vehicle's output topics and wheels in the bag: where its rows go."""
+
+    def __init__(self, cfg: TopicConfig, wheel_names: Sequence[str], offset: int) -> None:
+        self.cfg = cfg
+        self.wheel_names = list(wheel_names)
+        self.wheels = range(offset, offset + len(self.wheel_names))
+        self.wheel_frames = [cfg.wheel_frame_of(w) for w in self.wheel_names]
+        self.wrench_topics = [cfg.wheel_wrench.name(wheel=w) for w in self.wheel_names]
+
+
+def _lanes(
+    params: TerrainParams, cfg: TopicConfig, vehicles: Sequence[VehicleOutputs] | None
+) -> list[_Lane]:
+    """Return the vehicles' lanes in row order; one of ``cfg`` and the params' wheels without."""
+    given = vehicles or [VehicleOutputs(cfg, tuple(params.wheel_names))]
+    lanes, offset = [], 0
+    for vehicle in given:
+        lanes.append(_Lane(vehicle.topics, vehicle.wheel_names, offset))
+        offset += len(vehicle.wheel_names)
+    return lanes
 
 
 def _fresh_bag_path(path: Path) -> Path:
@@ -56,6 +104,22 @@ def _fresh_bag_path(path: Path) -> Path:
 
 class _StepWriter:
     """What both bag writers do with a step: its rows, through their ``write_rows``."""
+
+    def write_fleet_step(
+        self, time_ns: int, results: Sequence[StepResult], *, wrench_wheels: Iterable[int]
+    ) -> None:
+        """
+        Write each vehicle's snapshot and totals of one step, in vehicle order.
+
+        ``wrench_wheels`` index the wheels of all vehicles (the first vehicle's first).
+        """
+        self.write_rows(
+            time_ns,
+            np.array([r.time_s for r in results]),
+            np.concatenate([r.wheel_table() for r in results]),
+            np.stack([r.vehicle_row() for r in results]),
+            wrench_wheels=wrench_wheels,
+        )
 
     def write_step(
         self, time_ns: int, result: StepResult, *, wrench_wheels: Iterable[int]
@@ -84,6 +148,9 @@ class OutputBagWriter(_StepWriter):
         Message definitions; ROS 2 Jazzy's when omitted.
     topic_config : TopicConfig, optional
         Topic names, types and frames; ``msg_config/topics.yaml`` when omitted.
+    vehicles : sequence of VehicleOutputs, optional
+        A fleet's vehicles, each with its own output topics (the soil map is shared):
+        a step's rows then hold all vehicles' wheels and one vehicle row each.
 
     """
 
@@ -94,6 +161,7 @@ class OutputBagWriter(_StepWriter):
         *,
         typestore: Typestore | None = None,
         topic_config: TopicConfig | None = None,
+        vehicles: Sequence[VehicleOutputs] | None = None,
     ) -> None:
         self.path = _fresh_bag_path(Path(path))
         self.typestore = typestore or jazzy_typestore()
@@ -106,15 +174,21 @@ class OutputBagWriter(_StepWriter):
         self._writer = Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
         self._writer.open()
         self._conns: dict[str, Any] = {}
-        self.wrench_topics = [cfg.wheel_wrench.name(wheel=w) for w in self.wheel_names]
+        self._lanes = _lanes(params, cfg, vehicles)
+        self.wrench_topics = [t for lane in self._lanes for t in lane.wrench_topics]
         self.topics = {
             spec.key: (spec.topic, spec.msg_type)
             for spec in (cfg.layout, cfg.wheel_snapshot, cfg.vehicle_totals, cfg.soil_map)
         }
-        for key, (topic, msgtype) in self.topics.items():
-            self._conns[topic] = self._writer.add_connection(
-                topic, msgtype, typestore=self.typestore
-            )
+        for lane in self._lanes:
+            own = lane.cfg
+            specs = [own.layout, own.wheel_snapshot, own.vehicle_totals]
+            if lane is self._lanes[0]:
+                specs.append(cfg.soil_map)
+            for spec in specs:
+                self._conns[spec.topic] = self._writer.add_connection(
+                    spec.topic, spec.msg_type, typestore=self.typestore
+                )
         for topic in self.wrench_topics:
             self._conns[topic] = self._writer.add_connection(
                 topic, cfg.wheel_wrench.msg_type, typestore=self.typestore
@@ -131,8 +205,9 @@ class OutputBagWriter(_StepWriter):
 
     def write_layout(self, time_ns: int) -> None:
         """Write the layout description (YAML text) of the snapshot and totals topics."""
-        text = layout_yaml(self.wheel_names, self._topic_config)
-        self.write_msg(self.topics['layout'][0], time_ns, self.types.String(data=text))
+        for lane in self._lanes:
+            text = layout_yaml(lane.wheel_names, lane.cfg)
+            self.write_msg(lane.cfg.layout.topic, time_ns, self.types.String(data=text))
 
     def write_rows(
         self,
@@ -143,24 +218,39 @@ class OutputBagWriter(_StepWriter):
         *,
         wrench_wheels: Iterable[int],
     ) -> None:
-        """:meth:`write_step` from a step's wheel table and vehicle row."""
+        """
+        :meth:`write_step` from a step's wheel table and vehicle row.
+
+        For a fleet (``vehicles``): the table holds all vehicles' wheels, ``vehicle_row``
+        one row and ``model_time_s`` one time per vehicle, and ``wrench_wheels`` index
+        all vehicles' wheels; each vehicle's messages go out in turn.
+        """
         stamp_s = time_ns * 1e-9
-        for k in wrench_wheels:
+        times = np.atleast_1d(model_time_s)
+        rows = np.atleast_2d(vehicle_row)
+        due = sorted(wrench_wheels)
+        for i, lane in enumerate(self._lanes):
+            first = lane.wheels.start
+            own = table[first:lane.wheels.stop]
+            for k in due:
+                if k in lane.wheels:
+                    self.write_msg(
+                        lane.wrench_topics[k - first],
+                        time_ns,
+                        wheel_wrench_msg(
+                            self.types, own, k - first, stamp_s, lane.wheel_frames[k - first]
+                        ),
+                    )
             self.write_msg(
-                self.wrench_topics[k],
+                lane.cfg.wheel_snapshot.topic,
                 time_ns,
-                wheel_wrench_msg(self.types, table, k, stamp_s, self.wheel_frames[k]),
+                wheel_snapshot_msg(self.types, float(times[i]), lane.wheel_names, own),
             )
-        self.write_msg(
-            self.topics['wheel_snapshot'][0],
-            time_ns,
-            wheel_snapshot_msg(self.types, model_time_s, self.wheel_names, table),
-        )
-        self.write_msg(
-            self.topics['vehicle_totals'][0],
-            time_ns,
-            vehicle_totals_msg(self.types, model_time_s, vehicle_row),
-        )
+            self.write_msg(
+                lane.cfg.vehicle_totals.topic,
+                time_ns,
+                vehicle_totals_msg(self.types, float(times[i]), rows[i]),
+            )
 
     def write_map(self, time_ns: int, msg: Any) -> None:
         """Write a soil-map PointCloud2, from :class:`~terrain_soil.bridge.soil_map.SoilMapJob`."""
@@ -189,21 +279,30 @@ class BackgroundBagWriter(_StepWriter):
     at :meth:`close`.
     """
 
-    def __init__(self, path: str | Path, params: TerrainParams, *, batch_steps: int = 16) -> None:
+    def __init__(
+        self,
+        path: str | Path,
+        params: TerrainParams,
+        *,
+        batch_steps: int = 16,
+        vehicles: Sequence[VehicleOutputs] | None = None,
+    ) -> None:
         self.path = _fresh_bag_path(Path(path))
         self.typestore = jazzy_typestore()
         self.types = message_types(self.typestore)
         cfg = load_topic_config()
         self._map_topic = cfg.soil_map.topic
         self.world_frame = cfg.world_frame
-        n = len(params.wheel_names)
+        lanes = _lanes(params, cfg, vehicles)
+        n, n_vehicles = lanes[-1].wheels.stop, len(lanes)
         self._batch = batch_steps
         self._time_ns = np.zeros(batch_steps, dtype=np.int64)
         # Which wheels' wrenches go out at each step.
         self._wrench_mask = np.zeros((batch_steps, n), dtype=bool)
-        self._model_time_s = np.zeros(batch_steps)
+        # One model time and vehicle row per vehicle.
+        self._model_time_s = np.zeros((batch_steps, n_vehicles))
         self._tables = np.zeros((batch_steps, n, len(WHEEL_FIELDS)))
-        self._vehicle = np.zeros((batch_steps, len(VEHICLE_FIELDS)))
+        self._vehicle = np.zeros((batch_steps, n_vehicles, len(VEHICLE_FIELDS)))
         self._pending = 0
         # fork: the child starts at once with the imported modules and the typestore.
         ctx = multiprocessing.get_context('fork')
@@ -211,7 +310,7 @@ class BackgroundBagWriter(_StepWriter):
         self._process = ctx.Process(
             target=_bag_writer_child,
             name='terrain-soil-bag-writer',
-            args=(child_conn, self.path, params, self.typestore),
+            args=(child_conn, self.path, params, self.typestore, vehicles),
             daemon=True,
         )
         self._process.start()
@@ -309,12 +408,18 @@ class BackgroundBagWriter(_StepWriter):
         self._conn.close()
 
 
-def _bag_writer_child(conn: Any, path: Path, params: TerrainParams, typestore: Typestore) -> None:
+def _bag_writer_child(
+    conn: Any,
+    path: Path,
+    params: TerrainParams,
+    typestore: Typestore,
+    vehicles: Sequence[VehicleOutputs] | None = None,
+) -> None:
     """Run the child of :class:`BackgroundBagWriter`: its commands until close or abort."""
     # An interrupt reaches the whole process group: the parent decides (abort).
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
-        writer = OutputBagWriter(path, params, typestore=typestore)
+        writer = OutputBagWriter(path, params, typestore=typestore, vehicles=vehicles)
     except Exception as err:  # noqa: BLE001 - reported to the parent in one line
         conn.send(('error', f'{type(err).__name__}: {err}'))
         return
@@ -325,9 +430,7 @@ def _bag_writer_child(conn: Any, path: Path, params: TerrainParams, typestore: T
             if kind == 'steps':
                 for t_ns, model_t, table, vehicle, mask in zip(*item[1:]):
                     wheels = np.flatnonzero(mask).tolist()
-                    writer.write_rows(
-                        int(t_ns), float(model_t), table, vehicle, wrench_wheels=wheels
-                    )
+                    writer.write_rows(int(t_ns), model_t, table, vehicle, wrench_wheels=wheels)
             elif kind == 'raw':
                 writer.write_raw(item[1], item[2], item[3])
             elif kind == 'layout':

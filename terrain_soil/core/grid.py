@@ -12,9 +12,15 @@ precision.
 
 Deep layers may be coarser: the stress at depth z varies horizontally over a
 length of order z, so a layer's cells are 2^level columns wide, the largest
-that stays within ``coarsen_depth_ratio`` x its depth. The element of a coarse
-cell lives at the cell's first (anchor) column and is shared by all of the
-cell's columns.
+that stays within ``coarsen_depth_ratio`` x its depth. A coarse cell has one
+element, shared by all of the cell's columns (its code is the cell's first, anchor,
+column's), and a tile stores only its layers' own cells
+(:mod:`terrain_soil.core.grid_layout`): 3.625 elements a column, 116 B, at the
+defaults, where a full row per layer took 7 (224 B).
+
+Tiles can be taken out of the pool and put back bit for bit (:meth:`SoilGrid.export_tile`,
+:meth:`SoilGrid.release_tile`, :meth:`SoilGrid.restore_tile`), so that a store can keep
+the tiles far from every vehicle; a released tile's slot is reused before the pool grows.
 
 Each layer keeps its mass: its thickness is ``h0 * rho0 / rho``, so a column's
 mass never changes and its compression is the rut depth.
@@ -46,6 +52,8 @@ from terrain_soil.core.grid_kernels import (
     scatter_rows,
     stencil_elements,
 )
+from terrain_soil.core.grid_layout import TileLayout
+from terrain_soil.core.grid_tiles import TilePool
 from terrain_soil.core.snapshot import PendingSnapshot
 from terrain_soil.core.soil_codes import element_codes, SoilCodes
 from terrain_soil.core.soil_state import (
@@ -61,7 +69,7 @@ __all__ = ['SoilGrid', 'SoilStateError']
 DENSITY, PLASTIC, MAX_STRESS, LAST_UPDATE = range(4)
 
 
-class SoilGrid:
+class SoilGrid(TilePool):
     """
     Lazily tiled soil columns with layered compaction state.
 
@@ -121,12 +129,15 @@ class SoilGrid:
         #: Columns along a tile side as a power of two: cells_per_tile = 4**tile_shift [-].
         self.tile_shift = self._tile_shift
         self.cells_per_tile = self.tile_cells**2
-        self._slots: dict[tuple[int, int], int] = {}
-        self._tile_keys: list[tuple[int, int]] = []
+        #: Where each element of a tile is stored (coarse layers: their own cells only).
+        self.layout = TileLayout(self._tile_shift, self.layer_level)
+        #: Elements of a tile over all layers [-].
+        self.elements_per_tile = self.layout.elements_per_tile
         # Snapshots being collected: each copies a tile before the grid first writes it.
         self._snapshots: list[PendingSnapshot] = []
         # About 1 GiB of address space at the defaults, backed only as tiles are used.
-        self._reserve_tiles = max(16, (1 << 30) // (self.n_layers * self.cells_per_tile * 32))
+        self._reserve_tiles = max(16, (1 << 30) // (self.elements_per_tile * 32))
+        self._forget_tiles()
         self._allocate(self._reserve_tiles)
 
     def _level(self, depth_m: float, ratio: float) -> int:
@@ -146,7 +157,7 @@ class SoilGrid:
         # Zeroed memory is only reserved until touched, so a large capacity costs nothing
         # until tiles are used (each is initialized when allocated) and the pool rarely
         # has to grow, which would copy it in the middle of a step.
-        self.state = np.zeros((capacity, self.n_layers, self.cells_per_tile, 4))
+        self.state = np.zeros((capacity, self.elements_per_tile, 4))
         #: Code index of every column, (tiles, cells), with a map only.
         self.code_index = None
         if self.soil_codes is not None:
@@ -167,7 +178,7 @@ class SoilGrid:
 
     @property
     def density(self) -> NDArray:
-        """Bulk density of every element, (tiles, layers, cells) view [kg/m^3]."""
+        """Bulk density of every element, (tiles, elements) view [kg/m^3]."""
         return self.state[..., DENSITY]
 
     @property
@@ -185,39 +196,61 @@ class SoilGrid:
         """Model time of each element's last update, view [s]."""
         return self.state[..., LAST_UPDATE]
 
+    def layer_values(self, field: NDArray, layer: int) -> NDArray:
+        """
+        Return the elements of one layer of a per-element array, a view.
+
+        ``field`` is (tiles, elements), e.g. :attr:`density`; the result is (tiles,
+        cells of the layer), the layer's cells in row-major order within a tile.
+        """
+        return field[:, self.layout.layer_slice(layer)]
+
     @property
     def n_tiles(self) -> int:
-        """Return the number of allocated tiles."""
-        return len(self._tile_keys)
+        """Return the number of allocated (resident) tiles."""
+        return len(self._slots)
+
+    @property
+    def tile_bytes(self) -> int:
+        """Bytes of one tile's state (and its code indices with a map) [B]."""
+        per_tile = self.state.nbytes // self.state.shape[0]
+        if self.code_index is not None:
+            per_tile += self.code_index.nbytes // self.code_index.shape[0]
+        return per_tile
+
+    @property
+    def bytes_per_column(self) -> float:
+        """Bytes of soil state per grid column, over all layers [B]."""
+        return self.tile_bytes / self.cells_per_tile
 
     @property
     def memory_bytes(self) -> int:
         """Bytes of the soil state in use: the allocated tiles (the reserve is not touched)."""
-        per_tile = self.state.nbytes // self.state.shape[0]
-        return self.n_tiles * per_tile
+        return self.n_tiles * self.tile_bytes
 
     def tile_slot(self, tile_x: int, tile_y: int) -> int:
-        """Slot of a tile in the pool, allocating it (undisturbed soil) if new."""
+        """Slot of a tile in the pool, allocating it if new (see ``on_missing_tile``)."""
         key = (tile_x, tile_y)
         slot = self._slots.get(key)
         if slot is None:
-            slot = len(self._tile_keys)
-            if slot == self.state.shape[0]:
-                self._grow()
+            if self.on_missing_tile is not None:
+                arrays = self.on_missing_tile(key)
+                if arrays is not None:
+                    return self.restore_tile(key, arrays)
+            slot = self._take_slot(key)
             tile = self.state[slot]
-            tile[..., DENSITY] = self.initial_density_kg_m3
-            tile[..., PLASTIC] = self.initial_density_kg_m3
-            tile[..., MAX_STRESS] = self.initial_max_stress_pa
-            tile[..., LAST_UPDATE] = 0.0
+            tile[:, DENSITY] = self.initial_density_kg_m3
+            tile[:, PLASTIC] = self.initial_density_kg_m3
+            tile[:, MAX_STRESS] = self.initial_max_stress_pa
+            tile[:, LAST_UPDATE] = 0.0
             if self.soil_codes is not None:
-                codes = self._set_codes(slot, key)
+                # Each element has its anchor column's code.
+                codes = self._set_codes(slot, key)[self.layout.element_column]
                 soils = self.soil_codes
-                tile[..., MAX_STRESS] = soils.initial_max_stress_pa[codes]
+                tile[:, MAX_STRESS] = soils.initial_max_stress_pa[codes]
                 if soils.density_varies:
-                    tile[..., DENSITY] = soils.initial_density_kg_m3[codes]
-                    tile[..., PLASTIC] = tile[..., DENSITY]
-            self._slots[key] = slot
-            self._tile_keys.append(key)
+                    tile[:, DENSITY] = soils.initial_density_kg_m3[codes]
+                    tile[:, PLASTIC] = tile[:, DENSITY]
         return slot
 
     def _set_codes(self, slot: int, key: tuple[int, int]) -> NDArray:
@@ -227,7 +260,9 @@ class SoilGrid:
 
     def element_codes(self, index: NDArray) -> NDArray:
         """Code index (intp) of elements: a coarse element's is its anchor column's."""
-        return element_codes(self.code_index, index, self._tile_shift, self.n_layers)
+        return element_codes(
+            self.code_index, index, self.elements_per_tile, self.layout.element_column
+        )
 
     def cell_of(self, x_m: NDArray, y_m: NDArray) -> tuple[NDArray, NDArray]:
         """Integer column indices (int64) of world positions."""
@@ -308,7 +343,8 @@ class SoilGrid:
             tile_x0,
             tile_y0,
             self._tile_shift,
-            self.n_layers,
+            self.layout.layer_offset,
+            self.elements_per_tile,
             unique_elem,
             first,
             inverse,
@@ -336,7 +372,7 @@ class SoilGrid:
         density, plastic, max_stress = np.empty(n), np.empty(n), np.empty(n)
         gather_relaxed(
             self.state.reshape(-1, 4), index, float(now_s), *self._relaxation(time_constant_s),
-            self._tile_shift, self.n_layers, density, plastic, max_stress,
+            self.elements_per_tile, self.layout.element_column, density, plastic, max_stress,
         )
         return density, plastic, max_stress
 
@@ -345,19 +381,18 @@ class SoilGrid:
     ) -> None:
         """Write back the state of elements updated at ``now_s``."""
         if self._snapshots:
-            self._before_write(np.unique(index // (self.n_layers * self.cells_per_tile)))
+            self._before_write(np.unique(index // self.elements_per_tile))
         scatter_rows(self.state.reshape(-1, 4), index, density, plastic, max_stress, now_s)
 
     # --- lazy relaxation ------------------------------------------------------
     def relax_all(self, now_s: float, time_constant_s: float | NDArray) -> None:
         """Bring every allocated element up to ``now_s`` (before reading or saving)."""
         self._before_write()
-        n = self.n_tiles
-        if n == 0:
+        if self.n_tiles == 0:
             return
         relax_rows(
-            self.state[:n].reshape(-1, 4), float(now_s), *self._relaxation(time_constant_s),
-            self._tile_shift, self.n_layers,
+            self.state, self.resident_slots(), float(now_s), *self._relaxation(time_constant_s),
+            self.layout.element_column,
         )
 
     # --- derived quantities ---------------------------------------------------
@@ -388,12 +423,12 @@ class SoilGrid:
 
     def tiles_near(self, centre_xy_m: tuple[float, float], radius_m: float) -> NDArray:
         """Slots of the allocated tiles that reach within ``radius_m`` of ``centre_xy_m``."""
-        keys = np.asarray(self._tile_keys, dtype=np.int64).reshape(-1, 2)
+        keys = self.tile_keys_array()
         size = self.tile_cells * self.resolution_m
         # Distance from the centre to the nearest point of each tile.
         gap_x = np.maximum(np.abs((keys[:, 0] + 0.5) * size - centre_xy_m[0]) - size / 2, 0.0)
         gap_y = np.maximum(np.abs((keys[:, 1] + 0.5) * size - centre_xy_m[1]) - size / 2, 0.0)
-        return np.flatnonzero(gap_x * gap_x + gap_y * gap_y <= radius_m * radius_m)
+        return self.resident_slots()[gap_x * gap_x + gap_y * gap_y <= radius_m * radius_m]
 
     def columns(
         self,
@@ -427,14 +462,13 @@ class SoilGrid:
 
         """
         t = self.tile_cells
-        keys = np.asarray(self._tile_keys, dtype=np.int64).reshape(-1, 2)
         if tiles is not None:
             slots = np.asarray(tiles, dtype=np.int64)
         elif centre_xy_m is not None and radius_m is not None:
             slots = self.tiles_near(centre_xy_m, radius_m)
         else:
-            slots = np.arange(len(keys))
-        keys = keys[slots]
+            slots = self.resident_slots()
+        keys = np.array([self._slot_keys[s] for s in slots.tolist()], np.int64).reshape(-1, 2)
         n = len(slots)
         if n == 0:
             empty = np.zeros(0)
@@ -455,6 +489,7 @@ class SoilGrid:
             self.state,
             slots,
             self.layer_level,
+            self.layout.layer_offset,
             self._tile_shift,
             float(now_s) if relax else 0.0,
             *self._relaxation(time_constant_s if relax else 1.0),
@@ -497,7 +532,7 @@ class SoilGrid:
 
     def tile_keys_array(self) -> NDArray:
         """Return the (tile_x, tile_y) of every allocated tile, by slot: (tiles, 2) int64."""
-        return np.asarray(self._tile_keys, dtype=np.int64).reshape(-1, 2)
+        return np.asarray(self.allocated_keys(), dtype=np.int64).reshape(-1, 2)
 
     def begin_snapshot(self, now_s: float) -> PendingSnapshot:
         """
@@ -523,19 +558,19 @@ class SoilGrid:
 
     def snapshot(self, now_s: float, time_constant_s: float | NDArray) -> SoilState:
         """Copy the allocated tiles, relaxed to ``now_s``, into a soil-only state."""
-        state = self.begin_snapshot(now_s).collect()
+        pending = self.begin_snapshot(now_s)
+        slots = pending.slots
+        density, plastic, max_stress, last_update = pending.collect_elements()
         # The relaxation of the elements' reads (same bits as columns() and gather()).
-        density = np.ascontiguousarray(state.density_kg_m3).copy()
+        tau, codes = self._relaxation(time_constant_s)
+        if codes.shape[0]:
+            codes = np.ascontiguousarray(codes[slots])
         relax_flat(
-            density.reshape(-1),
-            np.ascontiguousarray(state.plastic_density_kg_m3).reshape(-1),
-            np.ascontiguousarray(state.last_update_s).reshape(-1),
-            float(now_s),
-            *self._relaxation(time_constant_s),
-            self._tile_shift,
-            self.n_layers,
+            density.reshape(-1), plastic.reshape(-1), last_update.reshape(-1), float(now_s),
+            tau, codes, self.elements_per_tile, self.layout.element_column,
         )
-        return dataclasses.replace(state, density_kg_m3=density, last_update_s=None)
+        state = pending.state_of(density, plastic, max_stress, last_update)
+        return dataclasses.replace(state, last_update_s=None)
 
     def save(self, path: str | Path, now_s: float, time_constant_s: float | NDArray) -> None:
         """Write the grid alone (no model part) to ``path``, relaxed to ``now_s``."""
@@ -544,7 +579,7 @@ class SoilGrid:
     def shift_last_update(self, gap_s: float) -> None:
         """Move every element's last update back by ``gap_s``: the soil rests that long [s]."""
         self._before_write()
-        self.last_update_s[: self.n_tiles] -= gap_s
+        self.state[self.resident_slots(), :, LAST_UPDATE] -= gap_s
 
     def restore(self, state: SoilState, now_s: float) -> None:
         """
@@ -561,12 +596,17 @@ class SoilGrid:
         keys = [(int(kx), int(ky)) for kx, ky in state.tile_keys.tolist()]
         n = len(keys)
         self._allocate(max(self._reserve_tiles, 1 << max(n - 1, 0).bit_length()))
-        self._slots = {k: i for i, k in enumerate(keys)}
-        self._tile_keys = keys
-        self.density[:n] = state.density_kg_m3
-        self.plastic_density[:n] = state.plastic_density_kg_m3
-        self.max_stress[:n] = state.max_stress_pa
-        self.last_update_s[:n] = now_s if state.last_update_s is None else state.last_update_s
+        self._forget_tiles()
+        for key in keys:
+            self._take_slot(key)
+        # A saved state holds every (layer, column); a coarse cell's element is its anchor's.
+        columns = self.layout.from_columns
+        self.density[:n] = columns(state.density_kg_m3)
+        self.plastic_density[:n] = columns(state.plastic_density_kg_m3)
+        self.max_stress[:n] = columns(state.max_stress_pa)
+        self.last_update_s[:n] = (
+            now_s if state.last_update_s is None else columns(state.last_update_s)
+        )
         if self.soil_codes is not None:
             # The codes are not saved: they come from the map again.
             for slot, key in enumerate(keys):
@@ -575,6 +615,5 @@ class SoilGrid:
     def reset(self) -> None:
         """Forget every tile: undisturbed soil everywhere."""
         self._before_write()
-        self._slots = {}
-        self._tile_keys = []
+        self._forget_tiles()
         self._allocate(self._reserve_tiles)

@@ -5,8 +5,9 @@ Index bookkeeping and row access only, no physics: a few operations per element
 that NumPy would spend a dozen array passes on.
 
 Rows of the state are (density, plastic density, max stress, last update), one per
-element; the element of flat index ``e`` is in tile ``(e >> 2 shift) // n_layers``
-and column ``e & (4**shift - 1)`` of it. Reading a row applies the lazy relaxation
+element; the element of flat index ``e`` is in tile ``e // per_tile`` (the elements
+per tile) and its anchor is column ``element_column[e % per_tile]`` of it (see
+:mod:`terrain_soil.core.grid_layout`). Reading a row applies the lazy relaxation
 toward the plastic density with the deformation time constant of the element's
 soil: ``time_constant_s[codes[tile, column]]``, or ``time_constant_s[0]`` for every
 element when ``codes`` has no rows (a grid without a terrain-code map).
@@ -31,7 +32,7 @@ NO_CODES.flags.writeable = False
 
 @numba.njit(
     'int64(int64[:], int64[:], int64[:, :], int64[:, :], int64[:, :], int64[:, :], int64[:], '
-    'int64, int64[:], int64[:], int64, int64, int64[:], int64[:], int64[:])',
+    'int64, int64[:], int64[:], int64, int64[:], int64, int64[:], int64[:], int64[:])',
     cache=True,
     nogil=True,
 )
@@ -47,7 +48,8 @@ def stencil_elements(
     tile_x0,
     tile_y0,
     shift,
-    n_layers,
+    layer_offset,
+    per_tile,
     unique_elem,
     first,
     inverse,
@@ -81,10 +83,12 @@ def stencil_elements(
             cx = ((cx0 >> lv) + dx[r, j]) << lv
             cy = ((cy0 >> lv) + dy[r, j]) << lv
             tile = table[base + ((cx >> shift) - tile_x0[r]) * span + ((cy >> shift) - tile_y0[r])]
+            # Its own cells only: row-major in the layer's cells, after the layers above.
             e = (
-                ((tile * n_layers + layer[r, j]) << (2 * shift))
-                + ((cy & mask) << shift)
-                + (cx & mask)
+                tile * per_tile
+                + layer_offset[layer[r, j]]
+                + (((cy & mask) >> lv) << (shift - lv))
+                + ((cx & mask) >> lv)
             )
             # Fibonacci hashing, linear probing.
             h = ((e * -7046029254386353131) >> (64 - bits)) & slot_mask
@@ -112,21 +116,22 @@ def _relaxed_density(density, plastic, last_update_s, now_s, time_constant_s):  
 
 
 @numba.njit(cache=True, nogil=True)
-def _element_time_constants(index, time_constant_s, codes, shift, n_layers):  # pragma: no cover
+def _element_time_constants(
+    index, time_constant_s, codes, per_tile, element_column
+):  # pragma: no cover - compiled
     """Time constant of the elements ``index`` (flat state rows) by their code [s]."""
-    cells_shift = 2 * shift
-    mask = (1 << cells_shift) - 1
-    per_tile = n_layers << cells_shift
     out = np.empty(index.shape[0])
     for i in range(index.shape[0]):
         e = index[i]
-        out[i] = time_constant_s[codes[e // per_tile, e & mask]]
+        tile = e // per_tile
+        out[i] = time_constant_s[codes[tile, element_column[e - tile * per_tile]]]
     return out
 
 
 @numba.njit(cache=True, nogil=True)
 def gather_relaxed(
-    rows, index, now_s, time_constant_s, codes, shift, n_layers, density, plastic, max_stress
+    rows, index, now_s, time_constant_s, codes, per_tile, element_column, density, plastic,
+    max_stress,
 ):  # pragma: no cover - compiled
     """Copy the rows ``index`` into the three outputs, the density relaxed to ``now_s``."""
     if codes.shape[0] == 0:
@@ -137,7 +142,7 @@ def gather_relaxed(
             plastic[i] = row[1]
             max_stress[i] = row[2]
         return
-    taus = _element_time_constants(index, time_constant_s, codes, shift, n_layers)
+    taus = _element_time_constants(index, time_constant_s, codes, per_tile, element_column)
     for i in range(index.shape[0]):
         row = rows[index[i]]
         density[i] = _relaxed_density(row[0], row[1], row[3], now_s, taus[i])
@@ -162,13 +167,14 @@ def scatter_rows(rows, index, density, plastic, max_stress, now_s):  # pragma: n
 
 @numba.njit(cache=True, nogil=True)
 def column_densities(
-    state, slots, layer_level, shift, now_s, time_constant_s, codes, relax, out
+    state, slots, layer_level, layer_offset, shift, now_s, time_constant_s, codes, relax, out
 ):  # pragma: no cover - compiled
     """
     Fill ``out`` with the density of every column of the tiles ``slots``.
 
-    The tiles are 2**shift columns a side; ``out`` is (layers, columns), a coarse
-    layer's density at its cell's anchor column, relaxed to ``now_s`` when ``relax``.
+    The tiles are 2**shift columns a side and ``state`` is (tiles, elements, 4);
+    ``out`` is (layers, columns): a coarse layer's density is its cell's element's
+    (the code of its anchor column), relaxed to ``now_s`` when ``relax``.
     """
     side = 1 << shift
     cells = side * side
@@ -176,46 +182,50 @@ def column_densities(
         slot = slots[i]
         base = i * cells
         for k in range(layer_level.shape[0]):
-            mask = ~((1 << layer_level[k]) - 1)
+            lv = layer_level[k]
+            mask = ~((1 << lv) - 1)
             for cy in range(side):
                 anchor_row = (cy & mask) << shift
+                row = layer_offset[k] + ((cy >> lv) << (shift - lv))
                 for cx in range(side):
-                    e = anchor_row + (cx & mask)
-                    density = state[slot, k, e, 0]
+                    e = row + (cx >> lv)
+                    density = state[slot, e, 0]
                     if relax:
                         tau = time_constant_s[0] if codes.shape[0] == 0 else time_constant_s[
-                            codes[slot, e]]
+                            codes[slot, anchor_row + (cx & mask)]]
                         density = _relaxed_density(
-                            density, state[slot, k, e, 1], state[slot, k, e, 3], now_s, tau
+                            density, state[slot, e, 1], state[slot, e, 3], now_s, tau
                         )
                     out[k, base + (cy << shift) + cx] = density
 
 
 @numba.njit(cache=True, nogil=True)
-def relax_rows(rows, now_s, time_constant_s, codes, shift, n_layers):  # pragma: no cover
-    """Relax every row (the first tiles of the pool, flat) to ``now_s``, updated then."""
+def relax_rows(state, slots, now_s, time_constant_s, codes, element_column):  # pragma: no cover
+    """Relax every element of the tiles ``slots`` of ``state`` to ``now_s``, updated then."""
     tau = time_constant_s[0]
-    cells_shift = 2 * shift
-    mask = (1 << cells_shift) - 1
-    per_tile = n_layers << cells_shift
-    for e in range(rows.shape[0]):
-        row = rows[e]
-        if codes.shape[0] > 0:
-            tau = time_constant_s[codes[e // per_tile, e & mask]]
-        row[0] = _relaxed_density(row[0], row[1], row[3], now_s, tau)
-        row[3] = now_s
+    for i in range(slots.shape[0]):
+        slot = slots[i]
+        tile = state[slot]
+        for e in range(tile.shape[0]):
+            row = tile[e]
+            if codes.shape[0] > 0:
+                tau = time_constant_s[codes[slot, element_column[e]]]
+            row[0] = _relaxed_density(row[0], row[1], row[3], now_s, tau)
+            row[3] = now_s
 
 
 @numba.njit(cache=True, nogil=True)
 def relax_flat(
-    density, plastic, last_update_s, now_s, time_constant_s, codes, shift, n_layers
+    density, plastic, last_update_s, now_s, time_constant_s, codes, per_tile, element_column
 ):  # pragma: no cover - compiled
-    """Relax flat (tiles, layers, cells) density in place to ``now_s``, same bits as rows."""
+    """
+    Relax flat (tiles, elements) density in place to ``now_s``, same bits as rows.
+
+    ``codes`` has a row per tile of the arrays (not of the pool), or none.
+    """
     tau = time_constant_s[0]
-    cells_shift = 2 * shift
-    mask = (1 << cells_shift) - 1
-    per_tile = n_layers << cells_shift
     for e in range(density.shape[0]):
         if codes.shape[0] > 0:
-            tau = time_constant_s[codes[e // per_tile, e & mask]]
+            tile = e // per_tile
+            tau = time_constant_s[codes[tile, element_column[e - tile * per_tile]]]
         density[e] = _relaxed_density(density[e], plastic[e], last_update_s[e], now_s, tau)

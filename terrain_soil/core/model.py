@@ -510,7 +510,9 @@ class TerrainModel:
                 grid.layer_thickness_m,
                 *grid.density_codes(),
                 grid.tile_shift,
-                grid.n_layers,
+                grid.layout.layer_offset,
+                grid.layout.element_layer,
+                grid.layout.element_column,
             )
             # (A guard only: the lowering is less than the original depth while the layers
             # keep any thickness; the floor keeps float32 rounding off zero.)

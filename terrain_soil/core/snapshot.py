@@ -9,7 +9,12 @@ it first writes it (:meth:`PendingSnapshot.capture`), and
 :meth:`PendingSnapshot.collect` copies the tiles nobody has written yet in small
 chunks, each under the caller's lock, so that the loop waits at most one chunk
 copy at a time. The result is the state of the moment the snapshot began, bit
-for bit, with the elements' last-update times.
+for bit, with the elements' last-update times. A tile released from the grid
+while a snapshot is pending (:meth:`SoilGrid.release_tile`) is copied first.
+
+The copies are of the grid's elements (a coarse layer's own cells only); the
+saved state spreads them over every (layer, column) as the file holds them
+(:meth:`terrain_soil.core.grid_layout.TileLayout.to_columns`).
 """
 
 from __future__ import annotations
@@ -30,7 +35,7 @@ if TYPE_CHECKING:  # pragma: no cover - typing only
 __all__ = ['COLLECT_CHUNK_TILES', 'PendingModelSnapshot', 'PendingSnapshot', 'PreparedState']
 
 #: Tiles copied per chunk by :meth:`PendingSnapshot.collect`: 16 tiles of the default grid
-#: are 3.5 MiB, about a millisecond of copying under the caller's lock.
+#: are 1.8 MiB, under a millisecond of copying under the caller's lock.
 COLLECT_CHUNK_TILES = 16
 # Pause between two chunks, so that the loop gets the lock [s].
 _PAUSE_S = 1e-3
@@ -55,10 +60,15 @@ class PendingSnapshot:
     def __init__(self, grid: SoilGrid, now_s: float) -> None:
         self._grid = grid
         self.now_s = float(now_s)
-        self.n_tiles = grid.n_tiles
+        #: The grid's slots of the tiles of the moment, in the order of the state's tiles.
+        self.slots = np.array(grid.resident_slots())
+        self.n_tiles = len(self.slots)
         self.signature = grid.signature
         self.tile_keys = grid.tile_keys_array()
-        shape = (self.n_tiles, grid.n_layers, grid.cells_per_tile)
+        # Position in the snapshot of every grid slot (-1: not in it).
+        self._position = np.full(int(self.slots.max()) + 1 if self.n_tiles else 0, -1, np.int64)
+        self._position[self.slots] = np.arange(self.n_tiles)
+        shape = (self.n_tiles, grid.elements_per_tile)
         # Density, plastic density, max stress, last update: untouched memory until copied.
         self._fields = [np.empty(shape) for _ in range(4)]
         self._captured = np.zeros(self.n_tiles, dtype=bool)
@@ -68,24 +78,33 @@ class PendingSnapshot:
         """
         Copy tiles that are about to change (all when ``slots`` is None) if not yet copied.
 
-        Called by the grid, by whoever holds it, before it writes those tiles.
+        Called by the grid, by whoever holds it, before it writes the tiles of these
+        slots (slots that were not allocated when the snapshot began are skipped).
         """
         if self.done:
             return
         if slots is None:
-            slots = np.arange(self.n_tiles)
-        slots = np.asarray(slots, dtype=np.int64)
-        slots = slots[slots < self.n_tiles]
-        slots = slots[~self._captured[slots]]
-        if len(slots):
+            positions = np.arange(self.n_tiles)
+        else:
+            slots = np.asarray(slots, dtype=np.int64)
+            positions = self._position[slots[slots < len(self._position)]]
+            positions = positions[positions >= 0]
+        self._capture_positions(positions)
+
+    def _capture_positions(self, positions: NDArray) -> None:
+        positions = positions[~self._captured[positions]]
+        if len(positions):
             state = self._grid.state
+            slots = self.slots[positions]
             for k in range(4):
-                self._fields[k][slots] = state[slots, ..., k]
-            self._captured[slots] = True
+                self._fields[k][positions] = state[slots, :, k]
+            self._captured[positions] = True
 
     def collect(self, lock: Any = None, chunk_tiles: int = COLLECT_CHUNK_TILES) -> SoilState:
         """
         Copy the tiles not yet copied, ``chunk_tiles`` at a time under ``lock``; the soil state.
+
+        The copying is :meth:`collect_elements`'s.
 
         Parameters
         ----------
@@ -102,11 +121,28 @@ class PendingSnapshot:
             last-update times, so that a grid restored from it goes on bit for bit.
 
         """
+        return self.state_of(*self.collect_elements(lock, chunk_tiles))
+
+    def collect_elements(
+        self, lock: Any = None, chunk_tiles: int = COLLECT_CHUNK_TILES
+    ) -> list[NDArray]:
+        """
+        Copy the tiles not yet copied (see :meth:`collect`); the copies of the elements.
+
+        Returns
+        -------
+        list of numpy.ndarray
+            (tiles, elements per tile) density, plastic density, max stress and last
+            update, the snapshot's own arrays.
+
+        """
         guard = contextlib.nullcontext() if lock is None else lock
         try:
             for start in range(0, self.n_tiles, max(1, int(chunk_tiles))):
                 with guard:
-                    self.capture(np.arange(start, min(start + chunk_tiles, self.n_tiles)))
+                    self._capture_positions(
+                        np.arange(start, min(start + chunk_tiles, self.n_tiles))
+                    )
                 if lock is not None:
                     # A lock is not fair: without a pause this thread would take it again
                     # at once, and the loop waiting for it would wait for every chunk.
@@ -114,14 +150,20 @@ class PendingSnapshot:
         finally:
             with guard:
                 self.release()
-        density, plastic, max_stress, last_update = self._fields
+        return self._fields
+
+    def state_of(
+        self, density: NDArray, plastic: NDArray, max_stress: NDArray, last_update: NDArray
+    ) -> SoilState:
+        """Return the soil state of (tiles, elements) arrays: every (layer, column) of a tile."""
+        columns = self._grid.layout.to_columns
         return SoilState(
             signature=self.signature,
             tile_keys=self.tile_keys,
-            density_kg_m3=density,
-            plastic_density_kg_m3=plastic,
-            max_stress_pa=max_stress,
-            last_update_s=last_update,
+            density_kg_m3=columns(density),
+            plastic_density_kg_m3=columns(plastic),
+            max_stress_pa=columns(max_stress),
+            last_update_s=columns(last_update),
         )
 
     def release(self) -> None:

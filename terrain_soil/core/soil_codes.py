@@ -107,19 +107,19 @@ class ShearSoil:
 
 
 @numba.njit(cache=True, nogil=True)
-def element_codes(code_index, index, tile_shift, n_layers):  # pragma: no cover - compiled
+def element_codes(code_index, index, per_tile, element_column):  # pragma: no cover - compiled
     """
     Return the code index of grid elements: their column's (a coarse one's anchor's).
 
     ``code_index`` is the grid's (tiles, cells) array and ``index`` the flat element
-    indices, ``((tile * n_layers + layer) << 2 tile_shift) + cell``.
+    indices, ``tile * per_tile + element`` with the anchor column of each element of
+    a tile in ``element_column`` (:class:`terrain_soil.core.grid_layout.TileLayout`).
     """
-    cells_shift = 2 * tile_shift
-    mask = (1 << cells_shift) - 1
     out = np.empty(index.shape[0], dtype=np.intp)
     for i in range(index.shape[0]):
         e = index[i]
-        out[i] = code_index[(e >> cells_shift) // n_layers, e & mask]
+        tile = e // per_tile
+        out[i] = code_index[tile, element_column[e - tile * per_tile]]
     return out
 
 

@@ -536,7 +536,8 @@ def covered_sinkage(
 
 @numba.njit(cache=True, nogil=True)
 def surface_lowering(
-    rows, u_elem, layer_level, layer_thickness, initial_density, codes, shift, n_layers
+    rows, u_elem, layer_level, layer_thickness, initial_density, codes, shift, layer_offset,
+    element_layer, element_column,
 ):  # pragma: no cover - compiled
     """
     How far the centre of each element lies below where it started [m].
@@ -548,42 +549,44 @@ def surface_lowering(
     was last written is left out: it is at most the rebound constant over the
     density (under 2 % of a layer's thickness), and reading it would cost an
     exponential per element read. ``rows`` is the grid state as (elements, 4)
-    rows, ``u_elem`` element indices as :meth:`SoilGrid.stencil_elements` returns.
+    rows, ``u_elem`` element indices as :meth:`SoilGrid.stencil_elements` returns;
+    ``layer_offset``, ``element_layer`` and ``element_column`` are the grid's
+    :class:`~terrain_soil.core.grid_layout.TileLayout`.
     ``initial_density`` is the undisturbed density per code index and ``codes`` the
     grid's code index per (tile, column); with no rows in ``codes`` (no map) every
     element has ``initial_density[0]``.
     """
-    cell_bits = 2 * shift
-    cell_mask = (1 << cell_bits) - 1
     mask = (1 << shift) - 1
+    per_tile = element_layer.shape[0]
     out = np.empty(u_elem.shape[0])
     for i in range(u_elem.shape[0]):
         e = u_elem[i]
-        tile_layer = e >> cell_bits
-        k = tile_layer % n_layers
-        base = (tile_layer - k) << cell_bits
-        cx = e & mask
-        cy = (e & cell_mask) >> shift
+        tile = e // per_tile
+        base = tile * per_tile
+        k = element_layer[e - base]
+        column = element_column[e - base]
+        cx = column & mask
+        cy = column >> shift
         span = 1 << layer_level[k]
-        tile = tile_layer // n_layers
         total = 0.0
         for j in range(k):
-            step = 1 << layer_level[j]
-            x0 = (cx >> layer_level[j]) << layer_level[j]
-            y0 = (cy >> layer_level[j]) << layer_level[j]
+            lj = layer_level[j]
+            step = 1 << lj
+            x0 = (cx >> lj) << lj
+            y0 = (cy >> lj) << lj
             acc = 0.0
             count = 0
             for ay in range(y0, cy + span, step):
-                row0 = base + (j << cell_bits) + (ay << shift)
+                row0 = base + layer_offset[j] + ((ay >> lj) << (shift - lj))
                 for ax in range(x0, cx + span, step):
                     rho0 = initial_density[0]
                     if codes.shape[0] > 0:
                         rho0 = initial_density[codes[tile, (ay << shift) + ax]]
-                    acc += 1.0 - rho0 / rows[row0 + ax, 0]
+                    acc += 1.0 - rho0 / rows[row0 + (ax >> lj), 0]
                     count += 1
             total += layer_thickness[j] * acc / count
         rho0 = initial_density[0]
         if codes.shape[0] > 0:
-            rho0 = initial_density[codes[tile, e & cell_mask]]
+            rho0 = initial_density[codes[tile, column]]
         out[i] = total + 0.5 * layer_thickness[k] * (1.0 - rho0 / rows[e, 0])
     return out

@@ -37,6 +37,7 @@ from terrain_soil.core.params import NODE_NAME, ParamError, TerrainParams
 from terrain_soil.core.results import VEHICLE_FIELDS
 from terrain_soil.core.soil_codes import split_code_changes
 from terrain_soil.core.terrain_map import load_terrain_map, TerrainMapError
+from terrain_soil.demo.convoy import CONVOY_GAP_M
 from terrain_soil.demo.scenarios import DEFAULT_SCENARIO, get_scenario, Rain, ScenarioError
 from terrain_soil.demo.vehicles import (
     DEFAULT_VEHICLE,
@@ -105,6 +106,15 @@ def build_parser() -> argparse.ArgumentParser:
         type=float,
         default=None,
         help='wall-time limit of the drive (default: 3 x the scenario + 60 s) [s]',
+    )
+    p.add_argument(
+        '--convoy', type=int, default=0, metavar='N',
+        help='a convoy of N such vehicles (lead, v2, ...) on the scenario, --convoy-gap-m '
+        'apart, served by one node (vehicles.names); prints the energy per vehicle',
+    )
+    p.add_argument(
+        '--convoy-gap-m', type=float, default=CONVOY_GAP_M,
+        help='path distance between the vehicles of --convoy [m]',
     )
     rain = p.add_argument_group("rain: change a terrain code's saturation during the drive")
     rain.add_argument('--rain-at-s', type=float, default=None,
@@ -429,6 +439,26 @@ def _raise_exit(signum: int, frame: FrameType | None) -> None:
     raise SystemExit(128 + signum)
 
 
+def _run_convoy(args: argparse.Namespace, vehicle: Any) -> int:
+    """Run ``--convoy N`` (its module imports this one, hence imported here)."""
+    from terrain_soil.demo.convoy_run import run_convoy
+
+    if _rain(args) is not None:
+        raise ParamError('--rain-* drives one vehicle; leave out --convoy')
+    run_convoy(
+        args.out,
+        args.params or default_params_file(vehicle.name),
+        args.convoy,
+        gap_m=args.convoy_gap_m,
+        scenario=args.scenario or vehicle.scenario,
+        vehicle=vehicle.name,
+        duration_s=args.duration_s,
+        real_time_factor=args.real_time_factor,
+        timeout_s=args.timeout_s,
+    )
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``terrain-soil-demo``; 0 on success, 2 for bad options, 1 when the run fails."""
     args = build_parser().parse_args(argv)
@@ -439,6 +469,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, _raise_exit)
     try:
         vehicle = get_vehicle(args.vehicle)
+        if args.convoy:
+            return _run_convoy(args, vehicle)
         run_demo(
             args.out,
             args.params or default_params_file(vehicle.name),

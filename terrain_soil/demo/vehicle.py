@@ -21,14 +21,16 @@ from __future__ import annotations
 
 import argparse
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 import sys
 from typing import Any
 
 import numpy as np
 from terrain_soil.bridge.input_messages import clock_msg, sample_input_msgs
-from terrain_soil.bridge.topics import load_topic_config
+from terrain_soil.bridge.topics import load_topic_config, TopicConfig
 from terrain_soil.core.params import ParamError, TerrainParams
+from terrain_soil.demo.convoy import CONVOY_GAP_M, convoy_plan
 from terrain_soil.demo.scenarios import (
     get_scenario,
     run_scenario,
@@ -119,6 +121,21 @@ def build_parser() -> argparse.ArgumentParser:
         help='simulated seconds per wall second of the live run [-]',
     )
     p.add_argument(
+        '--convoy',
+        type=int,
+        default=0,
+        metavar='N',
+        help='drive N vehicles (lead, v2, ...) --convoy-gap-m apart on the scenario, on '
+        '/<name>/joint_states and /<name>/odom (the node runs them with vehicles.names); '
+        '0 is one vehicle on the plain topics',
+    )
+    p.add_argument(
+        '--convoy-gap-m',
+        type=float,
+        default=CONVOY_GAP_M,
+        help='path distance between the vehicles of --convoy [m]',
+    )
+    p.add_argument(
         '--start-delay-s',
         type=float,
         default=1.0,
@@ -152,6 +169,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                 '--rate-hz and --real-time-factor must be positive and '
                 '--clock-rate-hz at least --rate-hz'
             )
+        if args.convoy:
+            if args.write_bag is not None:
+                raise ScenarioError('--write-bag writes one vehicle; leave out --convoy')
+            convoy_plan(scenario, args.convoy, gap_m=args.convoy_gap_m)
     except (ParamError, ScenarioError) as err:
         print(f'terrain_soil_demo_vehicle: error: {err}', file=sys.stderr)
         return 2
@@ -213,6 +234,21 @@ def _run_live(
         rclpy.try_shutdown()
 
 
+@dataclass
+class _Lane:
+    """One driven vehicle: its topics, runner, input publishers and latest soil forces."""
+
+    topics: TopicConfig
+    runner: ScenarioRunner
+    pub_joint: Any
+    pub_odom: Any
+    force_x_n: np.ndarray
+
+    def on_wrench(self, index: int, msg: Any) -> None:
+        """Keep a wheel's longitudinal soil force (the feedback of the closed loop) [N]."""
+        self.force_x_n[index] = msg.wrench.force.x
+
+
 def _make_node_class() -> type:
     from geometry_msgs.msg import WrenchStamped
     from nav_msgs.msg import Odometry
@@ -237,55 +273,70 @@ def _make_node_class() -> type:
             self._tick = 0
             self._closed_loop = not args.open_loop
             self._duration_s = args.duration_s
-            self._runner = ScenarioRunner(scenario, params)
             self._joints = list(params['vehicle.spin_joint_names'])
             self._steer_joints = list(params['vehicle.steer_joint_names'])
             self._hold_ticks = int(round(0.5 * args.clock_rate_hz))
             self._start_ticks = int(
                 round(args.start_delay_s * args.clock_rate_hz * args.real_time_factor)
             )
-            self._force_x_n = np.zeros(len(params.wheel_names))
             self._pub_clock = self.create_publisher(Clock, '/clock', reliable)
-            self._pub_joint = self.create_publisher(
-                JointState, topics.joint_states.topic, reliable
+            members = (
+                convoy_plan(scenario, args.convoy, gap_m=args.convoy_gap_m)
+                if args.convoy
+                else [None]
             )
-            self._pub_odom = self.create_publisher(Odometry, topics.odometry.topic, reliable)
-            self._first_wrench_topic = topics.wheel_wrench.name(wheel=params.wheel_names[0])
+            #: One per vehicle: the single one on the plain topics, or each of a convoy.
+            self._lanes = [self._make_lane(params, scenario, m) for m in members]
+            self._runner = self._lanes[0].runner
+            self._first_wrench_topic = self._lanes[0].topics.wheel_wrench.name(
+                wheel=params.wheel_names[0]
+            )
             self._wait_ticks = int(round(30.0 * args.clock_rate_hz * args.real_time_factor))
+            self.create_timer(self._dt_s / args.real_time_factor, self._on_tick)
+            self.get_logger().info(
+                f'scenario {scenario.name}: {scenario.description} '
+                f'({"closed loop" if self._closed_loop else "open loop"}'
+                f'{f", convoy of {len(members)}" if args.convoy else ""})'
+            )
+
+        def _make_lane(self, params: TerrainParams, scenario: Any, member: Any) -> _Lane:
+            """Make one vehicle's runner, publishers and wrench subscriptions."""
+            topics = self._topics.for_vehicle('' if member is None else member.name)
+            reliable = qos_profile(topics.wheel_snapshot.qos)
+            lane = _Lane(
+                topics=topics,
+                runner=ScenarioRunner(
+                    scenario if member is None else member.scenario,
+                    params,
+                    start_pose=(0.0, 0.0, 0.0) if member is None else member.start_pose,
+                ),
+                pub_joint=self.create_publisher(JointState, topics.joint_states.topic, reliable),
+                pub_odom=self.create_publisher(Odometry, topics.odometry.topic, reliable),
+                force_x_n=np.zeros(len(params.wheel_names)),
+            )
             for k, wheel in enumerate(params.wheel_names):
                 self.create_subscription(
                     WrenchStamped,
                     topics.wheel_wrench.name(wheel=wheel),
-                    lambda msg, k=k: self._on_wrench(k, msg),
+                    lambda msg, k=k, lane=lane: lane.on_wrench(k, msg),
                     qos_profile(topics.wheel_wrench.qos),
                 )
-            self.create_timer(self._dt_s / args.real_time_factor, self._on_tick)
-            self.get_logger().info(
-                f'scenario {scenario.name}: {scenario.description} '
-                f'({"closed loop" if self._closed_loop else "open loop"})'
-            )
+            return lane
 
         def _node_seen(self) -> bool:
             """Tell whether the terrain node publishes wrenches and subscribes to joint states."""
-            return (
-                self.count_publishers(self._first_wrench_topic) > 0
-                and self._pub_joint.get_subscription_count() > 0
+            return self.count_publishers(self._first_wrench_topic) > 0 and all(
+                lane.pub_joint.get_subscription_count() > 0 for lane in self._lanes
             )
 
-        def _on_wrench(self, index: int, msg: Any) -> None:
-            self._force_x_n[index] = msg.wrench.force.x
-
-        def _publish(self, sample: Any) -> None:
-            self._tick += 1
-            if self._tick % self._publish_every == 0:
+        def _publish(self, lane: _Lane, sample: Any, due: bool) -> None:
+            if due:
                 joints, odom = sample_input_msgs(
-                    self._types, sample, self._joints, world_frame=self._topics.world_frame,
+                    self._types, sample, self._joints, world_frame=lane.topics.world_frame,
                     steer_joint_names=self._steer_joints,
                 )
-                self._pub_joint.publish(joints)
-                self._pub_odom.publish(odom)
-            # Inputs go out before the clock, so the node's tick at this time already has them.
-            self._pub_clock.publish(clock_msg(self._types, sample.time_s))
+                lane.pub_joint.publish(joints)
+                lane.pub_odom.publish(odom)
 
         def _on_tick(self) -> None:
             if self.done:
@@ -299,17 +350,22 @@ def _make_node_class() -> type:
                     self._wait_ticks -= 1
                 self._pub_clock.publish(clock_msg(self._types, self._runner.start_time_s))
                 return
-            runner = self._runner
-            if runner.finished:
+            if all(lane.runner.finished for lane in self._lanes):
                 self._hold_ticks -= 1
+            runner = self._runner
             elapsed = runner.sample().time_s - runner.start_time_s
             if self._hold_ticks < 0 or (
                 self._duration_s is not None and elapsed >= self._duration_s
             ):
                 self.done = True
                 return
-            force = float(self._force_x_n.sum()) if self._closed_loop else None
-            self._publish(runner.advance(self._dt_s, soil_force_x_n=force))
+            self._tick += 1
+            due = self._tick % self._publish_every == 0
+            for lane in self._lanes:
+                force = float(lane.force_x_n.sum()) if self._closed_loop else None
+                self._publish(lane, lane.runner.advance(self._dt_s, soil_force_x_n=force), due)
+            # Inputs go out before the clock, so the node's tick at this time already has them.
+            self._pub_clock.publish(clock_msg(self._types, runner.sample().time_s))
 
     return DemoVehicle
 
