@@ -16,15 +16,14 @@ import math
 from pathlib import Path
 import subprocess
 import sys
-import threading
 import time
 from typing import Any
 
 import numpy as np
 from terrain_soil.bag.typestore import jazzy_typestore
-from terrain_soil.bag.writer import OUTPUT_BAG_NAME, OutputBagWriter, VehicleOutputs
+from terrain_soil.bag.writer import OUTPUT_BAG_NAME
 from terrain_soil.bridge.messages import decode_vehicle_totals, decode_wheel_snapshot
-from terrain_soil.bridge.topics import load_topic_config, QosSpec, TopicConfig
+from terrain_soil.bridge.topics import load_topic_config
 from terrain_soil.core.params import TerrainParams
 from terrain_soil.core.results import VEHICLE_FIELDS, WHEEL_FIELDS
 from terrain_soil.demo.convoy import CONVOY_GAP_M, convoy_plan
@@ -38,21 +37,13 @@ from terrain_soil.ros.env import loopback_env, reserve_domain_id, set_loopback_e
 
 __all__ = ['ConvoyRecorder', 'convoy_vehicles', 'format_convoy_table', 'run_convoy']
 
-_RELIABLE_DEEP = QosSpec('reliable', 'keep_last', 1000, 'volatile')
-_LATCHED = QosSpec('reliable', 'keep_last', 1, 'transient_local')
-
-
-def _output_topics(cfg: TopicConfig, wheel_names: list[str]) -> dict[str, str]:
-    """Return one vehicle's output topics and their types (snapshot, totals, layout, wrenches)."""
-    topics = {s.topic: s.msg_type for s in (cfg.wheel_snapshot, cfg.vehicle_totals, cfg.layout)}
-    for wheel in wheel_names:
-        topics[cfg.wheel_wrench.name(wheel=wheel)] = cfg.wheel_wrench.msg_type
-    return topics
-
 
 class ConvoyRecorder:
     """
     Record every vehicle's output topics (raw) and odometry, stamped with the sim clock.
+
+    The node's :class:`~terrain_soil.ros.replay.OutputRecorder` for several vehicles, on
+    a sim-time sidecar node of this process.
 
     Parameters
     ----------
@@ -65,55 +56,19 @@ class ConvoyRecorder:
 
     def __init__(self, names: list[str], params: TerrainParams) -> None:
         # The loopback DDS environment is set before these (rclpy) imports.
-        from terrain_soil.ros.qos import qos_profile
-        from terrain_soil.ros.replay import message_class, SimTimeSidecar
+        from terrain_soil.ros.replay import OutputRecorder, SimTimeSidecar
 
         self._sidecar = SimTimeSidecar('terrain_soil_demo_convoy_recorder')
-        node = self._sidecar.node
-        base = load_topic_config()
-        self.configs = {name: base.for_vehicle(name) for name in names}
-        #: Every recorded output topic and its type: each vehicle's, then the soil map.
-        self.topics: dict[str, str] = {}
-        for cfg in self.configs.values():
-            self.topics.update(_output_topics(cfg, params.wheel_names))
-        self.topics[base.soil_map.topic] = base.soil_map.msg_type
-        self.messages: dict[str, list[tuple[int, bytes]]] = {t: [] for t in self.topics}
-        #: Per vehicle: ``(stamp [ns], x [m], y [m], forward speed [m/s])`` of its odometry.
-        self.odometry: dict[str, list[tuple[int, float, float, float]]] = {n: [] for n in names}
-        self._lock = threading.Lock()
-        layouts = {cfg.layout.topic for cfg in self.configs.values()}
-        for topic, msgtype in self.topics.items():
-            node.create_subscription(
-                message_class(msgtype),
-                topic,
-                lambda raw, topic=topic: self._on_message(topic, raw),
-                qos_profile(_LATCHED if topic in layouts else _RELIABLE_DEEP),
-                raw=True,
-            )
-        for name, cfg in self.configs.items():
-            node.create_subscription(
-                message_class(cfg.odometry.msg_type),
-                cfg.odometry.topic,
-                lambda msg, name=name: self._on_odometry(name, msg),
-                qos_profile(_RELIABLE_DEEP),
-            )
+        self._outputs = OutputRecorder(
+            self._sidecar.node, params, record_poses=True, vehicles=tuple(names)
+        )
+        #: Each vehicle's topics, every recorded topic and its type, the raw messages, and
+        #: per vehicle ``(stamp [ns], x [m], y [m], forward speed [m/s])`` of its odometry.
+        self.configs = self._outputs.configs
+        self.topics = self._outputs.topics
+        self.messages = self._outputs.messages
+        self.odometry = self._outputs.odometry
         self._sidecar.start()
-
-    def _on_message(self, topic: str, raw: bytes) -> None:
-        with self._lock:
-            self.messages[topic].append(
-                (self._sidecar.node.get_clock().now().nanoseconds, bytes(raw))
-            )
-
-    def _on_odometry(self, name: str, msg: Any) -> None:
-        stamp = msg.header.stamp
-        with self._lock:
-            self.odometry[name].append((
-                stamp.sec * 1_000_000_000 + stamp.nanosec,
-                msg.pose.pose.position.x,
-                msg.pose.pose.position.y,
-                msg.twist.twist.linear.x,
-            ))
 
     def wait_for_node(self, topic: str, timeout_s: float) -> None:
         """Wait until the node publishes ``topic``; DemoError after ``timeout_s``."""
@@ -122,24 +77,9 @@ class ConvoyRecorder:
                 f'the terrain node did not come up: nobody publishes {topic} after {timeout_s:g} s'
             )
 
-    def write_bag(self, path: Path, params: TerrainParams) -> Path:
+    def write_bag(self, path: Path) -> Path:
         """Write every recorded message into one output bag (every vehicle's topics)."""
-        wheels = tuple(params.wheel_names)
-        vehicles = [VehicleOutputs(cfg, wheels) for cfg in self.configs.values()]
-        writer = OutputBagWriter(path, params, vehicles=vehicles)
-        try:
-            with self._lock:
-                items = sorted(
-                    ((t, topic, raw) for topic, msgs in self.messages.items() for t, raw in msgs),
-                    key=lambda item: item[0],
-                )
-            for t_ns, topic, raw in items:
-                writer.write_raw(topic, t_ns, raw)
-            writer.close()
-        except BaseException:
-            writer.abort()
-            raise
-        return path
+        return self._outputs.write_bag(path)
 
     def close(self) -> None:
         """Stop recording (idempotent)."""
@@ -422,7 +362,7 @@ def run_convoy(
             time.sleep(1.0)
             _stop(node_proc)
         recorder.close()
-        bag_path = recorder.write_bag(out_dir / OUTPUT_BAG_NAME, params)
+        bag_path = recorder.write_bag(out_dir / OUTPUT_BAG_NAME)
     finally:
         _stop(vehicle_proc)
         _stop(node_proc)

@@ -30,7 +30,7 @@ from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from terrain_soil.bag.errors import BagEvalError
 from terrain_soil.bag.reader import bag_topics, iter_messages, select_topics
-from terrain_soil.bag.writer import OutputBagWriter
+from terrain_soil.bag.writer import OutputBagWriter, VehicleOutputs
 from terrain_soil.bridge.topics import load_topic_config, QosSpec
 from terrain_soil.core.params import TerrainParams
 from terrain_soil.ros.env import loopback_env_missing
@@ -246,28 +246,44 @@ class OutputRecorder:
         Wheel names (the wrench topics).
     record_poses : bool, default False
         Also keep the vehicle's odometry positions in :attr:`poses`
-        (``(stamp_ns, x_m, y_m)``), e.g. for the rut map's path.
+        (``(stamp_ns, x_m, y_m)``), e.g. for the rut map's path, and every vehicle's
+        odometry in :attr:`odometry`.
+    vehicles : tuple of str, default ('',)
+        The vehicles whose outputs to record (``vehicles.names``; every one of the
+        kind of ``params``); ``''`` is the one unnamed vehicle. :attr:`configs` holds
+        each one's topics, :attr:`poses` the first one's.
 
     """
 
     node: Node
     params: TerrainParams
     record_poses: bool = False
+    vehicles: tuple[str, ...] = ('',)
     messages: dict[str, list[tuple[int, bytes]]] = field(default_factory=dict)
     poses: list[tuple[int, float, float]] = field(default_factory=list)
 
     def __post_init__(self) -> None:
-        cfg = load_topic_config()
-        self.topics: dict[str, str] = {
-            spec.topic: spec.msg_type
-            for spec in (cfg.wheel_snapshot, cfg.vehicle_totals, cfg.layout, cfg.soil_map)
+        base = load_topic_config()
+        #: Each vehicle's topics.
+        self.configs = {name: base.for_vehicle(name) for name in self.vehicles}
+        #: Per vehicle ``(stamp [ns], x [m], y [m], forward speed [m/s])`` of its odometry.
+        self.odometry: dict[str, list[tuple[int, float, float, float]]] = {
+            name: [] for name in self.vehicles
         }
-        for wheel in self.params.wheel_names:
-            self.topics[cfg.wheel_wrench.name(wheel=wheel)] = cfg.wheel_wrench.msg_type
+        self.topics: dict[str, str] = {}
+        layouts = set()
+        for cfg in self.configs.values():
+            self.topics.update(
+                {s.topic: s.msg_type for s in (cfg.wheel_snapshot, cfg.vehicle_totals, cfg.layout)}
+            )
+            layouts.add(cfg.layout.topic)
+            for wheel in self.params.wheel_names:
+                self.topics[cfg.wheel_wrench.name(wheel=wheel)] = cfg.wheel_wrench.msg_type
+        self.topics[base.soil_map.topic] = base.soil_map.msg_type
         self._lock = threading.Lock()
         for topic, msgtype in self.topics.items():
             self.messages[topic] = []
-            qos = _LATCHED if topic == cfg.layout.topic else _RELIABLE_DEEP
+            qos = _LATCHED if topic in layouts else _RELIABLE_DEEP
             self.node.create_subscription(
                 message_class(msgtype),
                 topic,
@@ -276,23 +292,22 @@ class OutputRecorder:
                 raw=True,
             )
         if self.record_poses:
-            self.node.create_subscription(
-                message_class(cfg.odometry.msg_type),
-                cfg.odometry.topic,
-                self._on_odometry,
-                _RELIABLE_DEEP,
-            )
-
-    def _on_odometry(self, msg: Any) -> None:
-        stamp = msg.header.stamp
-        with self._lock:
-            self.poses.append(
-                (
-                    stamp.sec * 1_000_000_000 + stamp.nanosec,
-                    msg.pose.pose.position.x,
-                    msg.pose.pose.position.y,
+            for name, cfg in self.configs.items():
+                self.node.create_subscription(
+                    message_class(cfg.odometry.msg_type),
+                    cfg.odometry.topic,
+                    lambda msg, name=name: self._on_odometry(name, msg),
+                    _RELIABLE_DEEP,
                 )
-            )
+
+    def _on_odometry(self, name: str, msg: Any) -> None:
+        stamp = msg.header.stamp
+        t_ns = stamp.sec * 1_000_000_000 + stamp.nanosec
+        x_m, y_m = msg.pose.pose.position.x, msg.pose.pose.position.y
+        with self._lock:
+            self.odometry[name].append((t_ns, x_m, y_m, msg.twist.twist.linear.x))
+            if name == self.vehicles[0]:
+                self.poses.append((t_ns, x_m, y_m))
 
     def _on_message(self, topic: str, raw: bytes) -> None:
         with self._lock:
@@ -305,7 +320,9 @@ class OutputRecorder:
 
     def write_bag(self, path: str | Path) -> Path:
         """Write everything received as an output bag (same writer as terrain-soil-eval)."""
-        writer = OutputBagWriter(path, self.params)
+        wheels = tuple(self.params.wheel_names)
+        fleet = [VehicleOutputs(cfg, wheels) for cfg in self.configs.values()]
+        writer = OutputBagWriter(path, self.params, vehicles=fleet if self.vehicles[0] else None)
         try:
             with self._lock:
                 # Stable by time only: messages of one stamp keep their arrival order.
