@@ -141,6 +141,10 @@ terrain_soil:
       reach_depth_ratio: 0.5
       # Deep layers use cells 2^k columns wide, the largest within this times the layer depth (stress at depth z varies over lengths of order z); 0 keeps every layer at grid.resolution_m. 0.75 changes sinkage by 0.5 % and compaction energy by 0.1 % against 0, with 40 % of the elements (measured) [-]
       coarsen_depth_ratio: 0.75
+      # Tiles farther than this from every wheel are written to grid.spill_dir and read back exactly when a wheel comes near again, so memory depends on this radius, not on the distance driven (docs/memory.md); 0 keeps every tile in memory [m]
+      resident_radius_m: 100.0
+      # Folder of the spilled tiles: a session folder of their own inside it, removed when the node or evaluator ends; '' is the system's temporary folder; '~' is expanded [path]
+      spill_dir: ""
     model:
       # Below this wheel speed no compaction resistance force is applied (its power is still counted) [m/s]
       min_speed_m_s: 0.05

@@ -33,7 +33,9 @@ FULL_WIDTH_ENERGY_J = 32232.365412739655
 
 
 def stryker() -> TerrainModel:
-    return TerrainModel(TerrainParams.from_yaml(CONFIG / 'stryker_cl.yaml'))
+    # The grid on its own: no spill store allocating ahead (test/test_spill.py has that).
+    params = TerrainParams.from_yaml(CONFIG / 'stryker_cl.yaml')
+    return TerrainModel(params.replace({'grid.resident_radius_m': 0.0}))
 
 
 def circle(model: TerrainModel, t_s: float, phase_rad: float = 0.0):
@@ -162,7 +164,7 @@ def test_a_stryker_drive_is_byte_identical_to_the_full_width_layout():
 
 
 def test_a_drive_across_two_soils_is_byte_identical_to_the_full_width_layout(tmp_path):
-    model = TerrainModel({'soil.map_file': two_code_map(tmp_path)})
+    model = TerrainModel({'soil.map_file': two_code_map(tmp_path), 'grid.resident_radius_m': 0.0})
     assert model.grid.soil_codes.density_varies
     sha, _ = drive_digest(model, 300)
     assert columns_digest(model, sha) == FULL_WIDTH_DIGESTS['map']

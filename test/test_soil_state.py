@@ -325,12 +325,13 @@ def test_a_file_in_place_of_a_folder_reads_as_missing(model, tmp_path):
 
 # --- round trips ---------------------------------------------------------------------------------
 def test_round_trip_after_a_drive_restores_ruts_and_steps_on_identically(tmp_path):
-    original = TerrainModel()
+    # Every tile in memory, none allocated ahead: the two grids' pools compare slot by slot.
+    original = TerrainModel({'grid.resident_radius_m': 0.0})
     states = _drive(original, seconds=0.4, dt_s=0.01, yaw_rate_rad_s=0.1)
     path = tmp_path / 'soil.npz'
     original.save_state(path)
     # A model with ruts elsewhere and its own cached element indices at the same cells.
-    loaded = TerrainModel()
+    loaded = TerrainModel({'grid.resident_radius_m': 0.0})
     _drive(loaded, seconds=0.1, dt_s=0.01, start=(40.0, -7.0))
     _drive(loaded, seconds=0.4, dt_s=0.01, yaw_rate_rad_s=0.1)
     assert loaded.load_state(path) is True

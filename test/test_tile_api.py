@@ -31,7 +31,7 @@ def assert_same_tiles(a: dict, b: dict) -> None:
 
 
 def test_export_release_restore_is_bit_exact_and_reuses_the_slot(tmp_path):
-    model = TerrainModel({'soil.map_file': two_code_map(tmp_path)})
+    model = TerrainModel({'soil.map_file': two_code_map(tmp_path), 'grid.resident_radius_m': 0.0})
     drive(model, 120)
     grid = model.grid
     keys = grid.allocated_keys()
@@ -149,7 +149,9 @@ def test_refused_restores_say_what_to_do_in_one_line(tmp_path):
         grid.restore_tile(key, {'state': arrays['state'][:-1]})
     with pytest.raises(ValueError, match='terrain-code map'):
         grid.restore_tile(key, {**arrays, 'code_index': np.zeros(grid.cells_per_tile, np.uint8)})
-    mapped = TerrainModel({'soil.map_file': two_code_map(tmp_path)}).grid
+    mapped = TerrainModel(
+        {'soil.map_file': two_code_map(tmp_path), 'grid.resident_radius_m': 0.0}
+    ).grid
     with pytest.raises(ValueError, match='terrain-code map'):
         mapped.restore_tile(key, arrays)
     with pytest.raises(KeyError, match='not allocated'):

@@ -71,6 +71,7 @@ from terrain_soil.bridge.vehicle_description import (
     ROBOT_DESCRIPTION_TOPIC,
 )
 from terrain_soil.core.params import ParamError, SCHEMA, TerrainParams
+from terrain_soil.core.spill import spill_counts
 from terrain_soil.core.terrain_codes_out import code_names
 from terrain_soil.report.fleet_log import FleetLog
 from terrain_soil.report.log import ResultLog
@@ -631,6 +632,7 @@ def _evaluate_into(
     except BaseException:
         writer.abort()
         log.close()
+        core.close()
         raise
     finally:
         bar.close()
@@ -639,6 +641,8 @@ def _evaluate_into(
     duration_s = (inputs.end_ns - start_ns) * 1e-9
     skipped_s = sum(g for g, _ in gaps) * 1e-9
     selections = {'': inputs.selection} if fleet is None else fleet.selections
+    if core.soil_model.spill_note:
+        inputs.notes.append(core.soil_model.spill_note)
     inputs.notes += run_notes(
         core,
         {name: s.joint_topic for name, s in selections.items()},
@@ -662,8 +666,10 @@ def _evaluate_into(
         'model_resets': core.input_resets,
         'model_errors': model_errors,
         'skipped_gaps_s': skipped_s,
-        # The soil state grows with the area driven (bounding it is the grid's job).
+        # The soil in memory: the tiles within grid.resident_radius_m of the vehicles at the
+        # end; those farther were spilled to disk (counts in grid_tiles).
         'grid_memory_bytes': int(model.grid.memory_bytes),
+        'grid_tiles': {'resident': int(model.grid.n_tiles), **spill_counts(model.grid)},
         'notes': inputs.notes,
         'tool': TOOL,
     }
@@ -674,4 +680,5 @@ def _evaluate_into(
         summary = fleet_log.summarize(**options, extra=extra)
     files = write_outputs(stage, log, summary, model if plots else None, title=Path(bag).name)
     files.insert(0, stage / OUTPUT_BAG_NAME)
+    core.close()
     return EvalResult(log, summary, files, wall_loop, n_ticks, duration_s)

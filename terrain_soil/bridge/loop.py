@@ -430,6 +430,10 @@ class LoopCore:
         """Return the input stamp that the newest input reset jumped back to, or None [s]."""
         return self.input_reset_log[-1][3] if self.input_reset_log else None
 
+    def close(self) -> None:
+        """Close the soil's spill store (its files are removed); the soil in memory stays."""
+        self._soil.close()
+
     def set_parameters(self, changes: Mapping[str, Any]) -> None:
         """Queue validated parameter changes; they apply at the start of the next step."""
         self._pending.update(changes)

@@ -32,6 +32,7 @@ from terrain_soil.core.soil_state import (
     write_soil_state,
 )
 from terrain_soil.core.soil_step import compact
+from terrain_soil.core.spill import bring_back_spilled
 from terrain_soil.core.vehicle import ModelError, WheelStates
 
 __all__ = ['FleetModel', 'SHARED_SECTIONS']
@@ -116,6 +117,8 @@ class FleetModel:
             grid = models[n].grid
         self._models = models
         self._grid = grid
+        # The owner of the grid (and of its spill store).
+        self._first = models[names[0]]
         self._n_elements = 0
 
     @property
@@ -168,6 +171,15 @@ class FleetModel:
         """Return the soil's deformation time constant(s) (see TerrainModel) [s]."""
         return next(iter(self._models.values())).relaxation_time_s
 
+    @property
+    def spill_note(self) -> str | None:
+        """Return the one-line note of a spill store that could not be written, or None."""
+        return self._first.spill_note
+
+    def close(self) -> None:
+        """Close the soil's spill store (see :meth:`TerrainModel.close`)."""
+        self._first.close()
+
     def zero_results(self) -> dict[str, StepResult]:
         """Zero-force results of every vehicle at its current sinkage (stale inputs)."""
         return {n: m.zero_result() for n, m in self._models.items()}
@@ -202,6 +214,7 @@ class FleetModel:
     # --- saved states --------------------------------------------------------------------
     def begin_snapshot(self) -> PendingModelSnapshot:
         """Start a save of the soil and every vehicle's state (wheels ``<vehicle>/<wheel>``)."""
+        bring_back_spilled(self._grid)
         parts = [m.model_part() for m in self._models.values()]
         first = parts[0]
         part = {
@@ -301,6 +314,8 @@ class FleetModel:
         update.apply(self._grid)
         self._n_elements = update.n_elements
         done = {n: m.commit(r) for (n, m), r in zip(models.items(), responses)}
+        # Far tiles spill, tiles ahead of every moving vehicle are allocated.
+        self._first.keep_resident([states[n] for n in models])
         return {
             n: done[n] if n in done else m.rest(loads[0].dt_s) for n, m in self._models.items()
         }

@@ -580,6 +580,9 @@ class SoilGrid(TilePool):
         """Move every element's last update back by ``gap_s``: the soil rests that long [s]."""
         self._before_write()
         self.state[self.resident_slots(), :, LAST_UPDATE] -= gap_s
+        if self.residency is not None:
+            # The spilled tiles rest as long, applied when they come back.
+            self.residency.shift_last_update(gap_s)
 
     def restore(self, state: SoilState, now_s: float) -> None:
         """
@@ -613,7 +616,9 @@ class SoilGrid(TilePool):
                 self._set_codes(slot, key)
 
     def reset(self) -> None:
-        """Forget every tile: undisturbed soil everywhere."""
+        """Forget every tile: undisturbed soil everywhere (the spilled ones too)."""
         self._before_write()
         self._forget_tiles()
         self._allocate(self._reserve_tiles)
+        if self.residency is not None:
+            self.residency.clear()

@@ -21,8 +21,8 @@ import numba
 import numpy as np
 
 __all__ = [
-    'NO_CODES', 'column_densities', 'gather_relaxed', 'relax_flat', 'relax_rows', 'scatter_rows',
-    'stencil_elements',
+    'NO_CODES', 'column_densities', 'gather_relaxed', 'merge_elements', 'relax_flat', 'relax_rows',
+    'scatter_rows', 'stencil_elements',
 ]
 
 #: The ``codes`` of a grid without a terrain-code map: one time constant for all.
@@ -229,3 +229,39 @@ def relax_flat(
             tile = e // per_tile
             tau = time_constant_s[codes[tile, element_column[e - tile * per_tile]]]
         density[e] = _relaxed_density(density[e], plastic[e], last_update_s[e], now_s, tau)
+
+
+@numba.njit('int64(int64[:], int64[:], int64[:], int64[:])', cache=True, nogil=True)
+def merge_elements(elements, unique_elem, first, inverse):  # pragma: no cover - compiled
+    """
+    Find the distinct element indices of ``elements`` in the order first met; their count.
+
+    Fills ``unique_elem`` and ``first`` (the position in ``elements`` naming each distinct
+    element first) up to the count, and ``inverse`` (the distinct position of every
+    entry): :func:`numpy.unique` with its index and inverse, but unsorted and without a
+    sort, by the open-addressing hash of :func:`stencil_elements`.
+    """
+    n = elements.shape[0]
+    bits = 1
+    while (1 << bits) < 2 * n:
+        bits += 1
+    slots = np.full(1 << bits, -1, dtype=np.int64)
+    slot_mask = (1 << bits) - 1
+    count = 0
+    for p in range(n):
+        e = elements[p]
+        h = ((e * -7046029254386353131) >> (64 - bits)) & slot_mask
+        while True:
+            u = slots[h]
+            if u < 0:
+                slots[h] = count
+                unique_elem[count] = e
+                first[count] = p
+                inverse[p] = count
+                count += 1
+                break
+            if unique_elem[u] == e:
+                inverse[p] = u
+                break
+            h = (h + 1) & slot_mask
+    return count

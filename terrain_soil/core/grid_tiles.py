@@ -34,6 +34,9 @@ class TilePool:
     #: returns (:meth:`export_tile`'s) are restored instead of undisturbed soil, None
     #: gives undisturbed soil (a store of spilled tiles installs it).
     on_missing_tile: Any = None
+    #: The :class:`~terrain_soil.core.residency.Residency` that spills and restores this
+    #: grid's tiles (:func:`terrain_soil.core.spill.attach_residency`), or None.
+    residency: Any = None
 
     def _forget_tiles(self) -> None:
         """Make every slot free: no tile allocated."""

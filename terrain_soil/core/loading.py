@@ -40,6 +40,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from terrain_soil import physics
 from terrain_soil.core.params import TerrainParams
+from terrain_soil.core.patch_stress import uniform_patch_sigma_z
 from terrain_soil.core.soil_codes import compaction_law
 
 __all__ = ['FOOTPRINT_CELLS', 'Loading', 'Patches']
@@ -347,10 +348,14 @@ class Loading:
     ) -> NDArray:
         """Vertical stress of uniform rectangles: Eq. 1 (any nu) and Eq. 2 (Cerruti)."""
         f = np.asarray(xi).dtype.type
+        nu = self.concentration if concentration is None else concentration
+        if f is np.float32 and nu == 3.0 and np.ndim(xi) == 2:
+            # The grid's case: the same bits from a compiled kernel (core.patch_stress).
+            return uniform_patch_sigma_z(p, tx, ty, length, width, xi, eta, depth)
         col = lambda a: np.asarray(a, dtype=f)[:, None]  # noqa: E731 - per-wheel column
         return physics.patch_sigma_z(
             col(p), col(tx), col(ty), col(length), f(width), xi, eta, depth,
-            concentration=self.concentration if concentration is None else concentration,
+            concentration=nu,
         )
 
     def _uniform_mean_stress(

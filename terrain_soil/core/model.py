@@ -30,25 +30,18 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from terrain_soil.core.grid import SoilGrid
 from terrain_soil.core.loading import Loading, Patches
+from terrain_soil.core.model_state import SavedStateMixin
 from terrain_soil.core.params import ParamError, SCHEMA, TerrainParams
 from terrain_soil.core.results import MECHANISMS, StepResult
-from terrain_soil.core.snapshot import PendingModelSnapshot, PreparedState
 from terrain_soil.core.soil_codes import compaction_law, ShearSoil, SoilCodes, split_code_changes
-from terrain_soil.core.soil_state import (
-    check_grid_signature,
-    check_wheels,
-    read_soil_state,
-    SoilState,
-    SoilStateError,
-    write_soil_state,
-)
 from terrain_soil.core.soil_step import compact, Compacted, SoilLoad, StepResponse
+from terrain_soil.core.spill import attach_residency, keep_resident, world_velocity
 from terrain_soil.core.stencil import (
+    block_lowering,
     covered_sinkage,
     patch_bins,
     patch_frame,
     StencilCache,
-    surface_lowering,
 )
 from terrain_soil.core.terrain_codes_out import wheel_terrain_codes
 from terrain_soil.core.terrain_map import load_terrain_map, TerrainMapError
@@ -64,7 +57,7 @@ __all__ = ['ModelError', 'TerrainModel', 'compaction_law']
 _STRUCTURAL = frozenset(s.name for s in SCHEMA if s.structural)
 
 
-class TerrainModel:
+class TerrainModel(SavedStateMixin):
     """
     The deformable-soil terrain model for one vehicle's wheels.
 
@@ -102,6 +95,12 @@ class TerrainModel:
             raise ParamError(str(err)) from err
         self._configure(params, {})
         self._grid = self._new_grid() if grid is None else grid
+        if grid is None:
+            # A grid of its own spills far tiles to disk (grid.resident_radius_m); a shared
+            # one is its owner's (FleetModel).
+            attach_residency(self._grid, params)
+        #: The one-line note of a spill store that could not be written, or None.
+        self.spill_note: str | None = None
         self._stencils = self._new_stencils()
         self.reset()
 
@@ -253,111 +252,6 @@ class TerrainModel:
         """
         self._grid.shift_last_update(gap_s)
 
-    # --- saved states (the file format: terrain_soil.core.soil_state) ----------------
-    def begin_snapshot(self) -> PendingModelSnapshot:
-        """
-        Start a save at this moment (microseconds): the model part copied, the soil pending.
-
-        :meth:`PendingModelSnapshot.collect` copies the soil in chunks under a lock
-        while the model steps on (copy on write, :mod:`terrain_soil.core.snapshot`).
-        """
-        return PendingModelSnapshot(self._grid.begin_snapshot(self._time_s), self.model_part())
-
-    def model_part(self) -> dict[str, Any]:
-        """Copy the model part of a saved state: time, wheel names, energies, sinkage, forces."""
-        return {
-            'time_s': self._time_s,
-            'wheel_names': tuple(self.wheel_names),
-            'energy_j': self._energy.copy(),
-            'sinkage_m': self._sinkage.copy(),
-            'force_x_n': self._force_x.copy(),
-            'force_y_n': self._force_y.copy(),
-        }
-
-    def snapshot_state(self) -> SoilState:
-        """Copy the soil (relaxed to the model time) and model state at once."""
-        return self.begin_snapshot().collect()
-
-    def check_state(self, state: SoilState) -> None:
-        """Raise SoilStateError, naming what differs, for a state of another grid or wheel set."""
-        check_grid_signature(state, self._grid.signature)
-        check_wheels(state, self.wheel_names, len(MECHANISMS))
-
-    def prepare_state(self, state: SoilState) -> PreparedState:
-        """
-        Check a saved state and build its grid (slow, touches nothing of this model).
-
-        Raises
-        ------
-        SoilStateError
-            For a state of another grid or wheel set, or too large for the memory.
-
-        """
-        self.check_state(state)
-        return self.prepare_grid(state)
-
-    def prepare_grid(self, state: SoilState) -> PreparedState:
-        """Build the grid of a saved state whose signature was checked (see prepare_state)."""
-        time_s = state.time_s if state.has_model else self._time_s
-        grid = self._new_grid()
-        try:
-            grid.restore(state, time_s)
-        except MemoryError as err:
-            raise SoilStateError(
-                f'{state.where} holds {state.n_tiles} tiles, more than this memory holds'
-            ) from err
-        return PreparedState(state, grid)
-
-    def swap_state(self, prepared: PreparedState, rows: slice | None = None) -> bool:
-        """
-        Put a prepared state in place of this one (fast): the ruts exactly, time, energies.
-
-        ``rows`` picks this model's wheels from the state's (a fleet's save holds all
-        vehicles' wheels); all of them when omitted.
-
-        Returns
-        -------
-        bool
-            True when the model state came back too; False for a soil-only file (of
-            the older format: the model time and energies are kept).
-
-        """
-        state = prepared.state
-        self._grid = prepared.grid
-        # Element indices cached for the old grid do not apply to the new one.
-        self._stencils = self._new_stencils()
-        self._patches = None
-        if not state.has_model:
-            return False
-        rows = slice(None) if rows is None else rows
-        self._time_s = float(state.time_s)
-        self._energy = np.array(state.energy_j[rows], dtype=float)
-        self._sinkage = np.array(state.sinkage_m[rows], dtype=float)
-        self._force_x = np.array(state.force_x_n[rows], dtype=float)
-        self._force_y = np.array(state.force_y_n[rows], dtype=float)
-        return True
-
-    def restore_state(self, state: SoilState) -> bool:
-        """Put a saved state in place (prepare_state, swap_state); on an error nothing changes."""
-        return self.swap_state(self.prepare_state(state))
-
-    def save_state(self, path: str | Path) -> None:
-        """Write the soil and model state atomically (snapshot_state, write_soil_state)."""
-        write_soil_state(self.snapshot_state(), path)
-
-    def load_state(self, path: str | Path) -> bool:
-        """
-        Restore a saved state: read_soil_state, then restore_state (same returns).
-
-        Raises
-        ------
-        SoilStateError
-            For a file that is missing, not a regular file, damaged, of another grid or
-            of another wheel set; the state is unchanged then.
-
-        """
-        return self.restore_state(read_soil_state(path))
-
     # --- geometry -----------------------------------------------------------------
     def contact_patch(self, sinkage_m: NDArray) -> tuple[NDArray, NDArray]:
         """
@@ -441,7 +335,28 @@ class TerrainModel:
         (compacted,), update = compact(self._grid, [load])
         response = self.respond(load, compacted)
         update.apply(self._grid)
-        return self.commit(response)
+        result = self.commit(response)
+        self.keep_resident([wheels])
+        return result
+
+    def keep_resident(self, wheels: list[WheelStates]) -> None:
+        """Spill far tiles and allocate those ahead for these wheels (after a step)."""
+        if self._grid.residency is None:
+            return
+        x = np.concatenate([w.x_m for w in wheels])
+        y = np.concatenate([w.y_m for w in wheels])
+        vx, vy = world_velocity(
+            np.concatenate([w.heading_rad for w in wheels]),
+            np.concatenate([w.vx_m_s for w in wheels]),
+            np.concatenate([w.vy_m_s for w in wheels]),
+        )
+        self.spill_note = keep_resident(self._grid, x, y, vx, vy) or self.spill_note
+
+    def close(self) -> None:
+        """Close the grid's spill store: its files are removed (the resident soil stays)."""
+        if self._grid.residency is not None:
+            self._grid.residency.close()
+            self._grid.residency = None
 
     def load_soil(self, dt_s: float, wheels: WheelStates) -> SoilLoad:
         """
@@ -503,15 +418,16 @@ class TerrainModel:
         old = grid.gather(u_elem, t0, self._tau)
         if self._depth_from_surface:
             # Depth below the current surface: the layers above have been compressed.
-            lowering = surface_lowering(
+            # (surface_lowering, its column blocks kept with the topology)
+            lowering = block_lowering(
                 grid.state.reshape(-1, 4),
                 u_elem,
+                stencils.lowering_blocks(),
                 grid.layer_level,
                 grid.layer_thickness_m,
                 *grid.density_codes(),
                 grid.tile_shift,
                 grid.layout.layer_offset,
-                grid.layout.element_layer,
                 grid.layout.element_column,
             )
             # (A guard only: the lowering is less than the original depth while the layers

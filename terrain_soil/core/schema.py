@@ -293,6 +293,15 @@ SCHEMA: tuple[ParamSpec, ...] = (
               'layer at grid.resolution_m. 0.75 changes sinkage by 0.5 % and compaction '
               'energy by 0.1 % against 0, with 40 % of the elements (measured) [-]',
               0.0, 10.0, structural=True),
+    ParamSpec('grid.resident_radius_m', 'double', 100.0,
+              'Tiles farther than this from every wheel are written to grid.spill_dir and '
+              'read back exactly when a wheel comes near again, so memory depends on this '
+              'radius, not on the distance driven (docs/memory.md); 0 keeps every tile in '
+              'memory [m]', 0.0, 1e6, structural=True),
+    ParamSpec('grid.spill_dir', 'string', '',
+              'Folder of the spilled tiles: a session folder of their own inside it, removed '
+              "when the node or evaluator ends; '' is the system's temporary folder; '~' is "
+              'expanded [path]', structural=True),
     # --- model --------------------------------------------------------------
     ParamSpec('model.min_speed_m_s', 'double', 0.05,
               'Below this wheel speed no compaction resistance force is applied (its power '

@@ -29,6 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 from terrain_soil import physics
 from terrain_soil.core.grid import SoilGrid
+from terrain_soil.core.grid_kernels import merge_elements
 from terrain_soil.core.loading import Patches
 from terrain_soil.core.soil_codes import ShearSoil, SoilCodes
 from terrain_soil.core.stencil import share_power, StencilSet, Topology
@@ -252,11 +253,18 @@ def _compact_union(
     dt = loads[0].dt_s
     sizes = [ld.n_elements for ld in loads]
     all_elem = np.concatenate([ld.topology.u_elem for ld in loads])
-    # One distinct set over all loads; the first load naming an element gives its state
-    # (every load gathered it at the same time, so all give the same).
-    elements, first, to_global = np.unique(all_elem, return_index=True, return_inverse=True)
-    n_elements = len(elements)
-    local_to_global = np.split(to_global.reshape(-1), np.cumsum(sizes)[:-1])
+    # One distinct set over all loads, sorted (np.unique's result: a hash merge, then a
+    # sort of the distinct elements only); the first load naming an element gives its
+    # state (every load gathered it at the same time, so all give the same).
+    first = np.empty(len(all_elem), dtype=np.int64)
+    to_global = np.empty(len(all_elem), dtype=np.int64)
+    elements = np.empty(len(all_elem), dtype=np.int64)
+    n_elements = merge_elements(all_elem, elements, first, to_global)
+    order = np.argsort(elements[:n_elements])
+    elements, first = elements[order], first[order]
+    rank = np.empty(n_elements, dtype=np.int64)
+    rank[order] = np.arange(n_elements)
+    local_to_global = np.split(rank[to_global], np.cumsum(sizes)[:-1])
     pair_global = [g[ld.topology.inverse] for g, ld in zip(local_to_global, loads)]
 
     def merged(values: list) -> NDArray:

@@ -28,6 +28,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 from terrain_soil.core.grid import SoilGrid
+from terrain_soil.core.lowering import block_lowering, lowering_blocks, surface_lowering
 
 __all__ = [
     'ENTRY',
@@ -37,7 +38,9 @@ __all__ = [
     'StencilCache',
     'StencilSet',
     'Topology',
+    'block_lowering',
     'covered_sinkage',
+    'lowering_blocks',
     'patch_bins',
     'patch_frame',
     'share_power',
@@ -225,6 +228,7 @@ class StencilCache:
         self._version = 0
         self._topology_key: tuple[Any, ...] | None = None
         self._topology: Topology | None = None
+        self._blocks: tuple[Topology, tuple] | None = None
 
     @property
     def current(self) -> StencilSet | None:
@@ -337,6 +341,18 @@ class StencilCache:
         self._topology_key = key
         self._topology = topo
         return topo
+
+    def lowering_blocks(self) -> tuple:
+        """Return the column blocks of the current topology's elements (kept with it)."""
+        topo = self._topology
+        if self._blocks is None or self._blocks[0] is not topo:
+            grid = self._grid
+            blocks = lowering_blocks(
+                topo.u_elem, grid.layer_level, grid.tile_shift, grid.layout.element_layer,
+                grid.layout.element_column,
+            )
+            self._blocks = (topo, blocks)
+        return self._blocks[1]
 
 
 # --- compiled bookkeeping ------------------------------------------------------------
@@ -532,61 +548,3 @@ def covered_sinkage(
         if covered[b] > 0.0:
             sinkage[b // n_layers] += weighted[b] / covered[b]
     return sinkage
-
-
-@numba.njit(cache=True, nogil=True)
-def surface_lowering(
-    rows, u_elem, layer_level, layer_thickness, initial_density, codes, shift, layer_offset,
-    element_layer, element_column,
-):  # pragma: no cover - compiled
-    """
-    How far the centre of each element lies below where it started [m].
-
-    The compression of every layer above the element in its column (a coarse
-    element: the mean over the finer cells above it) plus half its own, from the
-    densities as last written: the element's original depth less this is its
-    depth below the current (rutted) surface. The lazy rebound since an element
-    was last written is left out: it is at most the rebound constant over the
-    density (under 2 % of a layer's thickness), and reading it would cost an
-    exponential per element read. ``rows`` is the grid state as (elements, 4)
-    rows, ``u_elem`` element indices as :meth:`SoilGrid.stencil_elements` returns;
-    ``layer_offset``, ``element_layer`` and ``element_column`` are the grid's
-    :class:`~terrain_soil.core.grid_layout.TileLayout`.
-    ``initial_density`` is the undisturbed density per code index and ``codes`` the
-    grid's code index per (tile, column); with no rows in ``codes`` (no map) every
-    element has ``initial_density[0]``.
-    """
-    mask = (1 << shift) - 1
-    per_tile = element_layer.shape[0]
-    out = np.empty(u_elem.shape[0])
-    for i in range(u_elem.shape[0]):
-        e = u_elem[i]
-        tile = e // per_tile
-        base = tile * per_tile
-        k = element_layer[e - base]
-        column = element_column[e - base]
-        cx = column & mask
-        cy = column >> shift
-        span = 1 << layer_level[k]
-        total = 0.0
-        for j in range(k):
-            lj = layer_level[j]
-            step = 1 << lj
-            x0 = (cx >> lj) << lj
-            y0 = (cy >> lj) << lj
-            acc = 0.0
-            count = 0
-            for ay in range(y0, cy + span, step):
-                row0 = base + layer_offset[j] + ((ay >> lj) << (shift - lj))
-                for ax in range(x0, cx + span, step):
-                    rho0 = initial_density[0]
-                    if codes.shape[0] > 0:
-                        rho0 = initial_density[codes[tile, (ay << shift) + ax]]
-                    acc += 1.0 - rho0 / rows[row0 + (ax >> lj), 0]
-                    count += 1
-            total += layer_thickness[j] * acc / count
-        rho0 = initial_density[0]
-        if codes.shape[0] > 0:
-            rho0 = initial_density[codes[tile, column]]
-        out[i] = total + 0.5 * layer_thickness[k] * (1.0 - rho0 / rows[e, 0])
-    return out

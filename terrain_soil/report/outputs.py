@@ -72,9 +72,11 @@ def final_rut_columns(model: TerrainModel) -> dict[str, NDArray]:
     """
     grid = model.grid
     parts: dict[str, list[NDArray]] = {'x_m': [], 'y_m': [], 'rut_depth_m': []}
-    for first in range(0, grid.n_tiles, _RUT_TILES_PER_READ):
+    # The tiles in memory (those spilled to disk on a long drive are not drawn).
+    slots = grid.resident_slots()
+    for first in range(0, len(slots), _RUT_TILES_PER_READ):
         columns = grid.columns(
-            tiles=np.arange(first, min(first + _RUT_TILES_PER_READ, grid.n_tiles)),
+            tiles=slots[first:first + _RUT_TILES_PER_READ],
             now_s=model.time_s,
             time_constant_s=model.relaxation_time_s,
         )

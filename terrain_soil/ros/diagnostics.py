@@ -24,6 +24,7 @@ from terrain_soil.bridge.inputs import InputTracker
 from terrain_soil.bridge.loop import Tick, TickStatus
 from terrain_soil.core.model import TerrainModel
 from terrain_soil.core.params import NODE_NAME
+from terrain_soil.core.spill import spill_counts
 
 __all__ = [
     'CLOCK_FROZEN_S',
@@ -462,12 +463,13 @@ def diagnostic_statuses(
         'resolution_m': f'{grid.resolution_m:g}',
         'model_time_s': f'{model.time_s:.3f}',
     }
-    soil_status = Status(
-        0,
-        f'{NODE_NAME}: soil',
-        f'{soil_values["grid_memory_mib"]} MiB in {grid.n_tiles} tiles',
-        soil_values,
-    )
+    soil_values.update({f'tiles_{k}': str(n) for k, n in spill_counts(grid).items()})
+    message = f'{soil_values["grid_memory_mib"]} MiB in {grid.n_tiles} tiles'
+    if 'tiles_on_disk' in soil_values:
+        message += f', {soil_values["tiles_on_disk"]} on disk'
+    note = getattr(model, 'spill_note', None)
+    soil_values['spill_note'] = note or ''
+    soil_status = Status(1 if note else 0, f'{NODE_NAME}: soil', note or message, soil_values)
     return [loop_status, inputs_status, soil_status]
 
 

@@ -472,6 +472,8 @@ class TerrainSoilNode(Node):
     def destroy_node(self) -> None:
         """Stop the loop thread, then destroy the node (:meth:`rclpy.node.Node.destroy_node`)."""
         self._loop_thread.stop()
+        with self._lock:
+            self._core.close()
         super().destroy_node()
 
     def _note_clock(self, now_ns: int) -> None:

@@ -1,0 +1,351 @@
+"""
+Benchmark of a long straight drive out and back on the same track: memory and stalls.
+
+Drives a Stryker (``config/stryker_cl.yaml``; wheel states built as
+``benchmarks/model_step.py`` builds them, on a straight line at UTM-sized
+coordinates) ``--km`` kilometres out at ``--speed-m-s`` and back on the same track
+(a U-turn: heading pi, so the wheels run in the outbound ruts), one
+``TerrainModel.step`` per tick at ``--rate-hz``. Every ``--report-every-m`` metres
+it prints the distance, the process RSS (``/proc/self/statm``), the resident tiles
+and the step's median / p99 / max over the last segment; at the end the outbound
+and return compaction energy per metre and mean compaction power (the return leg
+sees the outbound ruts, so its figures are lower).
+
+The model spills as the package does (``grid.resident_radius_m``, default 100 m, and
+``grid.spill_dir``): tiles farther than the radius from every wheel go to a
+:class:`~terrain_soil.core.tile_store.TileStore` and come back ahead of the vehicle
+(:class:`~terrain_soil.core.residency.Residency`, inside ``TerrainModel.step``, so the
+step times include it); ``--resident-radius-m 0`` keeps every tile in memory. With
+``--attribute`` every step also records what it did besides the physics (new tiles,
+a rebuilt tile table, a pool growth, page faults, garbage collections) and the end
+prints which of these the slowest steps did.
+
+With ``--tile-costs`` it only prints the CPU time of the grid's tile operations
+and of a step right after a tile was released.
+
+Run: ``python benchmarks/long_drive.py [--km 1] [--speed-m-s 3] [--rate-hz 500]
+[--resident-radius-m 100] [--spill-dir DIR] [--attribute] [--tile-costs]``.
+Prints figures only: it asserts no timing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import math
+import os
+from pathlib import Path
+import resource
+import sys
+import time
+
+import numpy as np
+from terrain_soil.core.model import TerrainModel
+from terrain_soil.core.params import TerrainParams
+from terrain_soil.core.vehicle import wheel_states_from_vehicle
+
+X0_M = 4.0e5
+Y0_M = 3.0e6
+CONFIG = Path(__file__).resolve().parents[1] / 'config' / 'stryker_cl.yaml'
+TILE_API = ('export_tile', 'release_tile', 'restore_tile', 'allocated_keys')
+PAGE_BYTES = os.sysconf('SC_PAGE_SIZE')
+
+
+def rss_bytes() -> int:
+    """Resident set size of this process, from /proc/self/statm [B]."""
+    with open('/proc/self/statm') as statm:
+        return int(statm.read().split()[1]) * PAGE_BYTES
+
+
+def resident_tiles(grid) -> int:
+    """Return the number of tiles the grid holds in memory."""
+    if hasattr(grid, 'allocated_keys'):
+        return len(grid.allocated_keys())
+    return grid.n_tiles
+
+
+class GcWatch:
+    """Count the garbage collections that ran (``gc.callbacks``)."""
+
+    def __init__(self) -> None:
+        self.count = 0
+        gc.callbacks.append(self._callback)
+
+    def _callback(self, phase: str, info: dict) -> None:
+        if phase == 'start':
+            self.count += 1
+
+
+class Drive:
+    """One drive's per-step records and its printing."""
+
+    def __init__(self, model: TerrainModel, args, residency=None) -> None:
+        self.model = model
+        self.args = args
+        self.residency = residency
+        self.dt_s = 1.0 / args.rate_hz
+        p = model.params
+        self.spin = np.full(len(p.wheel_names), args.speed_m_s * 1.05 / model.rolling_radius_m)
+        self.odometer_m = 0.0
+        self.segment: list[tuple[float, ...]] = []
+        self.slow: list[tuple[float, ...]] = []
+        self.all_steps: list[np.ndarray] = []
+        self.gc = GcWatch()
+        self.next_report_m = args.report_every_m
+
+    def leg(self, x_start_m: float, direction: float, distance_m: float) -> tuple[float, float]:
+        """Drive one leg; return its compaction energy [J] and duration [s]."""
+        args, model, p = self.args, self.model, self.model.params
+        speed, dt = args.speed_m_s, self.dt_s
+        yaw = 0.0 if direction > 0 else math.pi
+        steps = int(round(distance_m / (speed * dt)))
+        grid = model.grid
+        energy_j = 0.0
+        for i in range(steps):
+            x_m = x_start_m + direction * speed * dt * i
+            wheels = wheel_states_from_vehicle(
+                p, x_m=x_m, y_m=Y0_M, yaw_rad=yaw, vx_m_s=speed, vy_m_s=0.0,
+                yaw_rate_rad_s=0.0, spin_rad_s=self.spin,
+            )
+            if args.attribute:
+                tiles0, gen0 = grid.n_tiles, getattr(grid, 'generation', 0)
+                table0, gc0 = getattr(grid, '_table_key', None), self.gc.count
+                flt0 = resource.getrusage(resource.RUSAGE_THREAD).ru_minflt
+                cpu0 = time.thread_time()
+            start = time.perf_counter()
+            result = model.step(dt, wheels)
+            step_s = time.perf_counter() - start
+            if args.attribute:
+                cpu_s = time.thread_time() - cpu0
+                flt = resource.getrusage(resource.RUSAGE_THREAD).ru_minflt - flt0
+                record = (
+                    step_s, grid.n_tiles - tiles0, getattr(grid, 'generation', 0) != gen0,
+                    getattr(grid, '_table_key', None) is not table0, flt, self.gc.count - gc0,
+                    cpu_s,
+                )
+            else:
+                record = (step_s,)
+            self.segment.append(record)
+            energy_j += float(result.power_compaction_w.sum()) * dt
+            self.odometer_m += speed * dt
+            if self.odometer_m >= self.next_report_m - 1e-9:
+                self.report()
+                self.next_report_m += args.report_every_m
+        return energy_j, steps * dt
+
+    def report(self) -> None:
+        """Print the row of the segment that just ended."""
+        rows = np.array(self.segment)
+        self.all_steps.append(rows)
+        self.segment = []
+        step_ms = rows[:, 0] * 1e3
+        line = (
+            f'| {self.odometer_m / 1e3:.2f} km | {rss_bytes() / 2**20:.0f} MiB | '
+            f'{resident_tiles(self.model.grid)} | {np.median(step_ms):.3f} | '
+            f'{np.percentile(step_ms, 99):.3f} | {step_ms.max():.1f} | {step_ms.mean():.3f} |'
+        )
+        if self.residency is not None:
+            line += f' {len(self.residency.store)} |'
+        print(line, flush=True)
+
+    def attribution(self) -> None:
+        """Print what the slowest steps did besides the physics."""
+        rows = np.concatenate(self.all_steps)
+        ms = rows[:, 0] * 1e3
+        p99 = np.percentile(ms, 99)
+        median = np.median(ms)
+        groups = {
+            'all steps': np.ones(len(ms), bool),
+            f'steps > p99 ({p99:.2f} ms)': ms > p99,
+            f'steps > 3 x median ({3 * median:.2f} ms)': ms > 3 * median,
+            'steps > 5 ms': ms > 5.0,
+        }
+        print('\nWhat the steps did (per group: share of steps that ...)')
+        print('| group | steps | mean ms | mean CPU ms | waited > 1 ms (wall - CPU) | new tile '
+              '| tile table rebuilt | generation bumped | page faults (mean) | gc ran |')
+        print('|' + '---|' * 10)
+        for name, sel in groups.items():
+            n = int(sel.sum())
+            if n == 0:
+                print(f'| {name} | 0 |' + ' |' * 8)
+                continue
+            r = rows[sel]
+            print(
+                f'| {name} | {n} | {ms[sel].mean():.2f} | {r[:, 6].mean() * 1e3:.2f} | '
+                f'{np.mean(r[:, 0] - r[:, 6] > 1e-3) * 100:.1f} % | '
+                f'{np.mean(r[:, 1] > 0) * 100:.1f} % | '
+                f'{np.mean(r[:, 3] > 0) * 100:.1f} % | {np.mean(r[:, 2] > 0) * 100:.2f} % | '
+                f'{r[:, 4].mean():.1f} | {np.mean(r[:, 5] > 0) * 100:.1f} % |'
+            )
+        table = rows[:, 3] > 0
+        new_tile = rows[:, 1] > 0
+        for name, sel in (
+            ('table rebuilt, no new tile', table & ~new_tile),
+            ('new tile(s)', new_tile),
+            ('neither', ~table & ~new_tile),
+        ):
+            if sel.any():
+                print(
+                    f'{name}: {int(sel.sum())} steps, median {np.median(ms[sel]):.2f} ms, '
+                    f'p99 {np.percentile(ms[sel], 99):.2f} ms, max {ms[sel].max():.1f} ms'
+                )
+        worst = np.argsort(ms)[-5:][::-1]
+        print('slowest steps (ms, CPU ms, new tiles, generation bumped, page faults, gc):', [
+            (round(float(ms[i]), 1), round(float(rows[i, 6]) * 1e3, 1), int(rows[i, 1]),
+             bool(rows[i, 2]), int(rows[i, 4]), int(rows[i, 5])) for i in worst
+        ])
+        cpu_ms = rows[:, 6] * 1e3
+        print(
+            f'CPU time of the step: median {np.median(cpu_ms):.3f} ms, p99 '
+            f'{np.percentile(cpu_ms, 99):.3f} ms, max {cpu_ms.max():.1f} ms (wall: median '
+            f'{median:.3f}, p99 {p99:.3f}, max {ms.max():.1f} ms)'
+        )
+
+
+def require_tile_api(grid, option: str) -> None:
+    """Exit with status 2 and one line when the grid lacks the tile API ``option`` needs."""
+    missing = [name for name in TILE_API if not hasattr(grid, name)]
+    if missing:
+        print(
+            f'long_drive: the soil grid has no tile API yet ({", ".join(missing)}); '
+            f'run without {option}',
+            file=sys.stderr,
+        )
+        sys.exit(2)
+
+
+def tile_costs(model: TerrainModel, args, pairs: int = 200) -> None:
+    """
+    Print the CPU cost of the grid's tile operations, and of a step after a release.
+
+    Drives 500 steps, then alternates a step, a ``release_tile`` of a far tile and a
+    step (the second rebuilds the tile tables the release dropped); then times
+    ``tile_slot`` of new tiles, ``export_tile``, ``release_tile`` and ``restore_tile``.
+    """
+    p, grid, dt = model.params, model.grid, 1.0 / args.rate_hz
+    spin = np.full(len(p.wheel_names), args.speed_m_s * 1.05 / model.rolling_radius_m)
+
+    def step(i: int) -> float:
+        wheels = wheel_states_from_vehicle(
+            p, x_m=X0_M + args.speed_m_s * dt * i, y_m=Y0_M, yaw_rad=0.0,
+            vx_m_s=args.speed_m_s, vy_m_s=0.0, yaw_rate_rad_s=0.0, spin_rad_s=spin,
+        )
+        start = time.thread_time()
+        model.step(dt, wheels)
+        return time.thread_time() - start
+
+    for i in range(500):
+        step(i)
+    far = [(10**6 + k, 0) for k in range(pairs)]
+    for key in far:
+        grid.tile_slot(*key)
+    plain, after = [], []
+    for k in range(pairs):
+        plain.append(step(500 + 2 * k))
+        grid.release_tile(far[k])
+        after.append(step(501 + 2 * k))
+    costs: dict[str, list[float]] = {n: [] for n in ('new', 'export', 'release', 'restore')}
+    keys = [(2 * 10**6 + k, 0) for k in range(pairs)]
+    for key in keys:
+        start = time.thread_time()
+        grid.tile_slot(*key)
+        costs['new'].append(time.thread_time() - start)
+    for key in keys:
+        start = time.thread_time()
+        arrays = grid.export_tile(key)
+        costs['export'].append(time.thread_time() - start)
+        start = time.thread_time()
+        grid.release_tile(key)
+        costs['release'].append(time.thread_time() - start)
+        start = time.thread_time()
+        grid.restore_tile(key, arrays)
+        costs['restore'].append(time.thread_time() - start)
+
+    def line(name: str, values: list[float]) -> None:
+        ms = np.array(values) * 1e3
+        print(f'| {name} | {np.median(ms):.3f} | {np.percentile(ms, 99):.3f} | {ms.max():.3f} |')
+
+    print(f'\nCPU time of tile operations ({pairs} each), ms')
+    print('| operation | median | p99 | max |')
+    print('|---|---|---|---|')
+    line('step', plain)
+    line('step right after a release_tile', after)
+    line('tile_slot of a new tile', costs['new'])
+    line('export_tile', costs['export'])
+    line('release_tile', costs['release'])
+    line('restore_tile', costs['restore'])
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the drive and print the table."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[1])
+    parser.add_argument('--km', type=float, default=1.0, help='length of each leg [km]')
+    parser.add_argument('--speed-m-s', type=float, default=3.0, help='vehicle speed [m/s]')
+    parser.add_argument('--rate-hz', type=float, default=500.0, help='steps per second [Hz]')
+    parser.add_argument('--resolution-m', type=float, default=0.05, help='grid resolution [m]')
+    parser.add_argument(
+        '--report-every-m', type=float, default=500.0, help='distance between rows [m]'
+    )
+    parser.add_argument(
+        '--spill-dir', default='', help="grid.spill_dir ('': the system's temporary folder)"
+    )
+    parser.add_argument(
+        '--resident-radius-m', type=float, default=100.0,
+        help='grid.resident_radius_m: tiles beyond this from every wheel are spilled; 0 keeps '
+        'every tile in memory [m]',
+    )
+    parser.add_argument(
+        '--attribute', action='store_true',
+        help='record what each step did (tiles, table, faults, gc) and print it at the end',
+    )
+    parser.add_argument(
+        '--tile-costs', action='store_true',
+        help='only print the CPU cost of tile operations (needs the tile API)',
+    )
+    args = parser.parse_args(argv)
+    params = TerrainParams.from_yaml(CONFIG).replace({
+        'grid.resolution_m': args.resolution_m,
+        'grid.resident_radius_m': args.resident_radius_m,
+        'grid.spill_dir': args.spill_dir,
+    })
+    model = TerrainModel(params)
+    if args.tile_costs:
+        require_tile_api(model.grid, '--tile-costs')
+        tile_costs(model, args)
+        return 0
+    # The model's own residency (grid.resident_radius_m): spilled in its step.
+    residency = model.grid.residency
+    drive = Drive(model, args, residency)
+    distance_m = args.km * 1e3
+    print(
+        f'Long drive: Stryker, {args.km:g} km out and back at {args.speed_m_s:g} m/s, '
+        f'{args.rate_hz:g} Hz, {args.resolution_m * 100:g} cm grid, '
+        f'tile {model.grid.tile_cells} cells, pid {os.getpid()}, numpy {np.__version__}'
+        + (f', tiles beyond {args.resident_radius_m:g} m spilled to '
+           f'{residency.store.directory}' if residency else ', no spill')
+    )
+    header = '| distance | RSS | resident tiles | median ms | p99 ms | max ms | mean ms |'
+    if residency is not None:
+        header += ' spilled tiles |'
+    print(header)
+    print('|' + '---|' * header.count(' |'))
+    start = time.perf_counter()
+    out_j, out_s = drive.leg(X0_M, 1.0, distance_m)
+    back_j, back_s = drive.leg(X0_M + distance_m, -1.0, distance_m)
+    if drive.segment:
+        drive.report()
+    wall_s = time.perf_counter() - start
+    print(
+        f'\ncompaction outbound: {out_j / distance_m:.1f} J/m, mean {out_j / out_s:.1f} W; '
+        f'return: {back_j / distance_m:.1f} J/m, mean {back_j / back_s:.1f} W '
+        f'(return / outbound {back_j / out_j:.3f}); wall {wall_s:.0f} s'
+    )
+    print(f'compaction energy, all digits: outbound {out_j!r} J, return {back_j!r} J')
+    model.close()
+    if args.attribute:
+        drive.attribution()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,172 @@
+"""
+Far soil tiles spill to disk and come back exactly (issue 13 §2, ``grid.resident_radius_m``).
+
+A drive out and back with a small resident radius must give the same bytes as one
+that keeps every tile in memory, hold fewer tiles in memory, see its own ruts on the
+way back, save and load its spilled tiles, survive a store that cannot be written,
+and leave no files behind.
+"""
+
+from __future__ import annotations
+
+import errno
+from pathlib import Path
+
+import numpy as np
+import pytest
+from terrain_soil.core import tile_store
+from terrain_soil.core.model import TerrainModel
+from terrain_soil.core.params import ParamError, TerrainParams
+from terrain_soil.core.vehicle import wheel_states_from_vehicle
+
+SPEED_M_S = 10.0
+DT_S = 0.01
+LEG_M = 60.0
+BASE = {'grid.resolution_m': 0.1}
+
+
+def _model(tmp_path: Path, radius_m: float, **extra: object) -> TerrainModel:
+    values = {
+        **BASE,
+        'grid.resident_radius_m': radius_m,
+        'grid.spill_dir': str(tmp_path / 'spill'),
+        **extra,
+    }
+    return TerrainModel(TerrainParams.from_mapping(values))
+
+
+def _states(model: TerrainModel, x_m: float, back: bool):
+    p = model.params
+    spin = np.full(len(p.wheel_names), SPEED_M_S * 1.05 / model.rolling_radius_m)
+    return wheel_states_from_vehicle(
+        p, x_m=x_m, y_m=0.0, yaw_rad=np.pi if back else 0.0, vx_m_s=SPEED_M_S, vy_m_s=0.0,
+        yaw_rate_rad_s=0.0, spin_rad_s=spin,
+    )
+
+
+def _leg(
+    model: TerrainModel, back: bool, leg_m: float = LEG_M
+) -> tuple[list[bytes], float, int]:
+    """Drive one leg; return each step's wheel table bytes, compaction energy, max tiles."""
+    n = int(leg_m / (SPEED_M_S * DT_S))
+    tables, compaction_j, tiles = [], 0.0, 0
+    for k in range(n):
+        x_m = leg_m - k * SPEED_M_S * DT_S if back else k * SPEED_M_S * DT_S
+        result = model.step(DT_S, _states(model, x_m, back))
+        tables.append(result.wheel_table().tobytes())
+        compaction_j += float(result.power_compaction_w.sum()) * DT_S
+        tiles = max(tiles, model.grid.n_tiles)
+    return tables, compaction_j, tiles
+
+
+def test_out_and_back_with_spilled_tiles_is_byte_identical_and_holds_fewer(
+    tmp_path: Path,
+) -> None:
+    kept, spilled = _model(tmp_path, 0.0), _model(tmp_path, 15.0)
+    assert kept.grid.residency is None and spilled.grid.residency is not None
+    out_kept, out_kept_j, tiles_kept = _leg(kept, back=False, leg_m=150.0)
+    out_spilled, out_j, tiles_spilled = _leg(spilled, back=False, leg_m=150.0)
+    assert out_spilled == out_kept
+    counts = spilled.grid.residency.counts
+    assert counts['spilled'] > 0
+    back_kept, _, _ = _leg(kept, back=True, leg_m=150.0)
+    back_spilled, back_j, _ = _leg(spilled, back=True, leg_m=150.0)
+    # The way back finds the outbound ruts: the tiles came back bit for bit.
+    assert back_spilled == back_kept
+    assert counts['restored'] + counts['ensured'] > 0
+    assert back_j < 0.85 * out_j
+    # Memory follows the radius: fewer tiles held than the whole drive's.
+    # (The resident tiles are those within the radius behind the wheels and the ones
+    # allocated ahead, 3 s of driving.)
+    assert tiles_spilled < 0.6 * tiles_kept
+    assert spilled.spill_note is None
+
+
+def test_a_save_holds_the_spilled_tiles(tmp_path: Path) -> None:
+    kept, spilled = _model(tmp_path, 0.0), _model(tmp_path, 15.0)
+    _leg(kept, back=False)
+    _leg(spilled, back=False)
+    assert len(spilled.grid.residency.store) > 0
+    kept.save_state(tmp_path / 'kept.npz')
+    spilled.save_state(tmp_path / 'spilled.npz')
+    # Loaded into models that keep every tile: the same soil, the same way back.
+    a, b = _model(tmp_path, 0.0), _model(tmp_path, 0.0)
+    a.load_state(tmp_path / 'kept.npz')
+    b.load_state(tmp_path / 'spilled.npz')
+    # (The spilling model also allocated the tiles ahead of it: undisturbed soil.)
+    assert set(a.grid.allocated_keys()) <= set(b.grid.allocated_keys())
+    assert _leg(a, back=True)[0] == _leg(b, back=True)[0]
+    # A spilling model loads a file too, and spills again from there.
+    c = _model(tmp_path, 15.0)
+    c.load_state(tmp_path / 'spilled.npz')
+    assert _leg(c, back=True)[0] == _leg(_loaded(tmp_path), back=True)[0]
+
+
+def _loaded(tmp_path: Path) -> TerrainModel:
+    model = _model(tmp_path, 0.0)
+    model.load_state(tmp_path / 'kept.npz')
+    return model
+
+
+def test_a_rest_reaches_the_spilled_tiles_too(tmp_path: Path) -> None:
+    kept, spilled = _model(tmp_path, 0.0), _model(tmp_path, 15.0)
+    _leg(kept, back=False)
+    _leg(spilled, back=False)
+    for model in (kept, spilled):
+        model.idle(5.0)
+    assert _leg(kept, back=True)[0] == _leg(spilled, back=True)[0]
+
+
+def test_a_full_disk_keeps_the_tiles_in_memory_and_says_so(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    def no_space(src: object, dst: object) -> None:
+        raise OSError(errno.ENOSPC, 'No space left on device')
+
+    kept, spilled = _model(tmp_path, 0.0), _model(tmp_path, 15.0)
+    monkeypatch.setattr(tile_store.os, 'replace', no_space)
+    out_kept, _, _ = _leg(kept, back=False)
+    out_spilled, _, _ = _leg(spilled, back=False)
+    assert out_spilled == out_kept
+    note = spilled.spill_note
+    assert note is not None and 'kept in memory' in note and '\n' not in note
+    # No tile lost: every tile of the drive is in memory.
+    assert set(kept.grid.allocated_keys()) <= set(spilled.grid.allocated_keys())
+    assert len(spilled.grid.residency.store) == 0
+    monkeypatch.undo()
+    assert _leg(kept, back=True)[0] == _leg(spilled, back=True)[0]
+
+
+def test_close_removes_the_session_folder_and_leaves_the_rest(tmp_path: Path) -> None:
+    spilled = _model(tmp_path, 15.0)
+    _leg(spilled, back=False)
+    folder = tmp_path / 'spill'
+    sessions = [p for p in folder.iterdir() if p.is_dir()]
+    assert len(sessions) == 1 and any(sessions[0].iterdir())
+    spilled.close()
+    assert not sessions[0].exists()
+    assert [p.name for p in folder.iterdir()] == ['manifest.json']
+
+
+def test_a_model_that_never_spills_writes_no_session(tmp_path: Path) -> None:
+    model = _model(tmp_path, 100.0)
+    model.step(DT_S, _states(model, 0.0, back=False))
+    folder = tmp_path / 'spill'
+    assert not [p for p in folder.iterdir() if p.is_dir()]
+    model.close()
+
+
+def test_a_radius_below_the_wheels_reach_is_refused_in_one_line(tmp_path: Path) -> None:
+    with pytest.raises(ParamError) as err:
+        _model(tmp_path, 2.0)
+    assert 'grid.resident_radius_m = 2 m is too small' in str(err.value)
+    assert '\n' not in str(err.value)
+
+
+def test_a_spill_dir_that_is_a_file_is_refused_in_one_line(tmp_path: Path) -> None:
+    blocker = tmp_path / 'spill'
+    blocker.write_text('not a folder')
+    with pytest.raises(ParamError) as err:
+        _model(tmp_path, 15.0)
+    assert str(err.value).startswith('grid.spill_dir: ') and '\n' not in str(err.value)
+    assert blocker.read_text() == 'not a folder'
