@@ -25,7 +25,7 @@ terrain_soil:
     max_world_coordinate_m: 10000000.0
     # No joint states needed: each wheel spins as it would rolling without slip at its centre's longitudinal speed from the odometry twist (yaw rate included) over the rolling radius, so longitudinal slip and its shear are zero by assumption, not measured; spin rates of joint states are ignored, their steer angles used [-]
     assume_rolling: false
-    # Tick on a thread of its own on a steady clock (terrain_soil/ros/loop_thread.py) instead of the executor's timer, on wall time only. It costs the loop less without a model, but its steps share the GIL with the executor thread: 0.4-0.5 ms slower at 5 cm here (README, Speed), so off by default [-]
+    # Tick on a thread of its own on a steady clock (terrain_soil/ros/loop_thread.py) instead of the executor's timer, on wall time only. It costs the loop less and reaches a higher rate at 1 kHz with one vehicle, but its steps share the GIL with the executor's callbacks: with a fleet's many inputs it is slower (README, Speed), so off by default [-]
     loop_thread: false
     # Soil state file written by ~/save_soil and read by ~/load_soil; '~' is expanded [path]
     soil_state_file: "~/.ros/terrain_soil_state.npz"

@@ -170,3 +170,30 @@ def test_a_spill_dir_that_is_a_file_is_refused_in_one_line(tmp_path: Path) -> No
         _model(tmp_path, 15.0)
     assert str(err.value).startswith('grid.spill_dir: ') and '\n' not in str(err.value)
     assert blocker.read_text() == 'not a folder'
+
+
+def test_the_node_diagnostics_count_the_spilled_tiles_and_warn_of_a_full_disk(
+    tmp_path: Path,
+) -> None:
+    from terrain_soil.bridge.inputs import InputTracker
+    from terrain_soil.ros.diagnostics import diagnostic_statuses, LoopStats
+
+    model = _model(tmp_path, 15.0)
+    _leg(model, back=False)
+    stats = LoopStats(0.01)
+
+    def soil_status():
+        statuses = diagnostic_statuses(
+            stats.take_window(1.0), stats, InputTracker(model.params), model,
+            target_rate_hz=100.0, input_age_s=0.0, stale_timeout_s=0.5, new_rejections={},
+            pose_topic='',
+        )
+        return next(s for s in statuses if s.name.endswith(': soil'))
+
+    status = soil_status()
+    assert status.level == 0 and 'on disk' in status.message
+    assert int(status.values['tiles_spilled']) > 0 and int(status.values['tiles_on_disk']) > 0
+    model.spill_note = 'soil tiles kept in memory, spilling stopped: the disk is full'
+    status = soil_status()
+    assert status.level == 1 and status.message == model.spill_note
+    model.close()

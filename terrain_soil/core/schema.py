@@ -98,8 +98,9 @@ SCHEMA: tuple[ParamSpec, ...] = (
     ParamSpec('loop_thread', 'bool', False,
               'Tick on a thread of its own on a steady clock (terrain_soil/ros/loop_thread.py) '
               "instead of the executor's timer, on wall time only. It costs the loop less "
-              'without a model, but its steps share the GIL with the executor thread: '
-              '0.4-0.5 ms slower at 5 cm here (README, Speed), so off by default [-]',
+              'and reaches a higher rate at 1 kHz with one vehicle, but its steps share the GIL '
+              "with the executor's callbacks: with a fleet's many inputs it is slower (README, "
+              'Speed), so off by default [-]',
               structural=True),
     ParamSpec('soil_state_file', 'string', '~/.ros/terrain_soil_state.npz',
               "Soil state file written by ~/save_soil and read by ~/load_soil; '~' is "
