@@ -30,6 +30,29 @@ NO_CODES = np.zeros((0, 1), dtype=np.uint8)
 NO_CODES.flags.writeable = False
 
 
+@numba.njit(cache=True, nogil=True, inline='always')
+def _insert(e, p, bits, slots, slot_mask, unique_elem, first, inverse, count):  # pragma: no cover
+    """
+    Take entry ``p`` naming element ``e`` into the open-addressing set; the new count.
+
+    Fibonacci hashing with linear probing: a new element gets the next distinct
+    position (``unique_elem``, ``first``), every entry its distinct position (``inverse``).
+    """
+    h = ((e * -7046029254386353131) >> (64 - bits)) & slot_mask
+    while True:
+        u = slots[h]
+        if u < 0:
+            slots[h] = count
+            unique_elem[count] = e
+            first[count] = p
+            inverse[p] = count
+            return count + 1
+        if unique_elem[u] == e:
+            inverse[p] = u
+            return count
+        h = (h + 1) & slot_mask
+
+
 @numba.njit(
     'int64(int64[:], int64[:], int64[:, :], int64[:, :], int64[:, :], int64[:, :], int64[:], '
     'int64, int64[:], int64[:], int64, int64[:], int64, int64[:], int64[:], int64[:])',
@@ -90,21 +113,7 @@ def stencil_elements(
                 + (((cy & mask) >> lv) << (shift - lv))
                 + ((cx & mask) >> lv)
             )
-            # Fibonacci hashing, linear probing.
-            h = ((e * -7046029254386353131) >> (64 - bits)) & slot_mask
-            while True:
-                u = slots[h]
-                if u < 0:
-                    slots[h] = count
-                    unique_elem[count] = e
-                    first[count] = p
-                    inverse[p] = count
-                    count += 1
-                    break
-                if unique_elem[u] == e:
-                    inverse[p] = u
-                    break
-                h = (h + 1) & slot_mask
+            count = _insert(e, p, bits, slots, slot_mask, unique_elem, first, inverse, count)
             p += 1
     return count
 
@@ -249,19 +258,7 @@ def merge_elements(elements, unique_elem, first, inverse):  # pragma: no cover -
     slot_mask = (1 << bits) - 1
     count = 0
     for p in range(n):
-        e = elements[p]
-        h = ((e * -7046029254386353131) >> (64 - bits)) & slot_mask
-        while True:
-            u = slots[h]
-            if u < 0:
-                slots[h] = count
-                unique_elem[count] = e
-                first[count] = p
-                inverse[p] = count
-                count += 1
-                break
-            if unique_elem[u] == e:
-                inverse[p] = u
-                break
-            h = (h + 1) & slot_mask
+        count = _insert(
+            elements[p], p, bits, slots, slot_mask, unique_elem, first, inverse, count
+        )
     return count

@@ -24,6 +24,16 @@ _F32 = np.float32
 _INV_TWO_PI = _F32(1.0 / (2.0 * math.pi))
 
 
+@numba.njit(cache=True, nogil=True, error_model='numpy', inline='always')
+def _corners(half_l, half_width, x, y, z):  # pragma: no cover - compiled
+    """Return a point's offsets from the patch edges and their squares (both kernels')."""
+    a1 = half_l - x
+    a2 = -half_l - x
+    b1 = half_width - y
+    b2 = -half_width - y
+    return a1, a2, b1, b2, z * z, a1 * a1, a2 * a2, b1 * b1, b2 * b2
+
+
 @numba.njit(cache=True, nogil=True, error_model='numpy')
 def _corner_angles(half_length, half_width, x, y, z, out):  # pragma: no cover - compiled
     """Write the arctan arguments of the four corners (11, 21, 12, 22) into ``out``."""
@@ -32,16 +42,10 @@ def _corner_angles(half_length, half_width, x, y, z, out):  # pragma: no cover -
     for r in range(rows):
         half_l = half_length[r]
         for j in range(width):
-            a1 = half_l - x[r, j]
-            a2 = -half_l - x[r, j]
-            b1 = half_width - y[r, j]
-            b2 = -half_width - y[r, j]
             zj = z[r, j]
-            zz = zj * zj
-            aa1 = a1 * a1
-            aa2 = a2 * a2
-            bb1 = b1 * b1
-            bb2 = b2 * b2
+            a1, a2, b1, b2, zz, aa1, aa2, bb1, bb2 = _corners(
+                half_l, half_width, x[r, j], y[r, j], zj
+            )
             inv_z = one / zj
             out[0, r, j] = a1 * b1 * (one / np.sqrt(aa1 + bb1 + zz)) * inv_z
             out[1, r, j] = a2 * b1 * (one / np.sqrt(aa2 + bb1 + zz)) * inv_z
@@ -62,16 +66,10 @@ def _combine(
         tx = shear_x[r]
         ty = shear_y[r]
         for j in range(width):
-            a1 = half_l - x[r, j]
-            a2 = -half_l - x[r, j]
-            b1 = half_width - y[r, j]
-            b2 = -half_width - y[r, j]
             zj = z[r, j]
-            zz = zj * zj
-            aa1 = a1 * a1
-            aa2 = a2 * a2
-            bb1 = b1 * b1
-            bb2 = b2 * b2
+            a1, a2, b1, b2, zz, aa1, aa2, bb1, bb2 = _corners(
+                half_l, half_width, x[r, j], y[r, j], zj
+            )
             inv_az1 = one / (aa1 + zz)
             inv_az2 = one / (aa2 + zz)
             inv_bz1 = one / (bb1 + zz)

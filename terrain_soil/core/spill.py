@@ -69,7 +69,12 @@ def attach_residency(grid: SoilGrid, params: TerrainParams) -> Residency | None:
     try:
         store = TileStore(directory, signature=signature)
     except TileStoreError as err:
-        raise ParamError(f'grid.spill_dir: {err}') from err
+        cause = err.__cause__
+        why = cause.strerror if isinstance(cause, OSError) and cause.strerror else str(err)
+        raise ParamError(
+            f'grid.spill_dir: {directory} cannot be used ({why}); give a folder this user '
+            'may write, or grid.resident_radius_m: 0 to keep every tile in memory'
+        ) from err
     try:
         residency = Residency(grid, store, radius_m, reach_m=STENCIL_REACH_M)
     except ValueError as err:
