@@ -167,7 +167,9 @@ def test_a_short_live_convoy_reports_each_vehicle_and_the_follower_rolls_in_the_
         assert len(rows) == 1, proc.stdout
         assert len(rows[0].split()) == 7
     summary = json.loads((out / 'summary.json').read_text())
-    vehicles = summary['vehicles']
+    # The section the evaluator writes too (report.fleet_log.vehicles_section).
+    assert summary['vehicles']['names'] == names
+    vehicles = summary['vehicles']['per_vehicle']
     assert list(vehicles) == names
     for v in vehicles.values():
         assert v['distance_m'] > 10.0 and v['energy_j'] > 0.0 and v['max_sinkage_m'] > 0.0

@@ -30,6 +30,7 @@ from terrain_soil.demo.convoy import CONVOY_GAP_M, convoy_plan
 from terrain_soil.demo.run import _rut_columns, _stop, DemoError
 from terrain_soil.demo.scenarios import get_scenario
 from terrain_soil.demo.vehicles import load_demo_params, resolve_urdf_file
+from terrain_soil.report.fleet_log import vehicles_section
 from terrain_soil.report.log import log_from_output_messages, ResultLog
 from terrain_soil.report.outputs import write_outputs
 from terrain_soil.report.summary import format_wheel_table, summarize
@@ -112,23 +113,6 @@ def _path_gaps_m(
     ]
 
 
-def _vehicle_entry(summary: dict[str, Any]) -> dict[str, Any]:
-    """Return one vehicle's numbers of the ``vehicles`` section from its own summary."""
-    energy = summary['energy_j'] or 0.0
-    distance = summary['distance_m'] or 0.0
-    compaction = summary['energy_by_mechanism_j']['compaction'] or 0.0
-    return {
-        'energy_j': summary['energy_j'],
-        'energy_by_mechanism_j': summary['energy_by_mechanism_j'],
-        'distance_m': summary['distance_m'],
-        'energy_per_distance_j_m': summary['energy_per_distance_j_m'],
-        'compaction_per_distance_j_m': round(compaction / distance, 4) if distance else None,
-        'compaction_share': round(compaction / energy, 6) if energy else None,
-        'max_sinkage_m': summary['max_sinkage_m'],
-        'steps': summary['steps'],
-    }
-
-
 def convoy_vehicles(
     names: list[str],
     wheel_names: list[str],
@@ -156,22 +140,20 @@ def convoy_vehicles(
     Returns
     -------
     (dict, dict)
-        Per vehicle its :class:`ResultLog`, and its entry of the ``vehicles`` section:
-        ``energy_j``, ``energy_by_mechanism_j``, ``distance_m``,
-        ``energy_per_distance_j_m``, ``compaction_per_distance_j_m``,
-        ``compaction_share``, ``max_sinkage_m``, ``steps``.
+        Per vehicle its :class:`ResultLog`, and the ``vehicles`` section of summary.json
+        (:func:`~terrain_soil.report.fleet_log.vehicles_section`, as the evaluator's).
 
     """
     t0 = min(decoded[n][0][0][0] for n in names if decoded[n][0])
-    logs, entries = {}, {}
+    logs, summaries = {}, {}
     for name in names:
         snapshots, totals = decoded[name]
         poses = sorted((t, x, y) for t, x, y, _ in odometry[name])
         log = log_from_output_messages(wheel_names, snapshots, totals, start_ns=t0, poses=poses)
         span_s = (snapshots[-1][0] - snapshots[0][0]) * 1e-9 if snapshots else 0.0
         logs[name] = log
-        entries[name] = _vehicle_entry(summarize(log, duration_s=span_s, rate_hz=rate_hz))
-    return logs, entries
+        summaries[name] = summarize(log, duration_s=span_s, rate_hz=rate_hz)
+    return logs, vehicles_section(summaries)
 
 
 def _combined_log(
@@ -414,7 +396,7 @@ def _write_convoy_outputs(
     snapshots = decoded[names[0]][0]
     span_s = (snapshots[-1][0] - snapshots[0][0]) * 1e-9
     gaps = _path_gaps_m(recorder.odometry, [m.path_start_m for m in members])
-    distance_m = sum(v['distance_m'] or 0.0 for v in vehicles.values())
+    distance_m = vehicles['total']['distance_m'] or 0.0
     summary = summarize(log, duration_s=span_s, rate_hz=rate_hz, extra={
         **extra,
         'notes': [
@@ -449,7 +431,7 @@ def _write_convoy_outputs(
         file=stream,
     )
     print(format_wheel_table(summary), file=stream)
-    print(format_convoy_table(vehicles), file=stream)
-    print(_followers_line(vehicles), file=stream)
+    print(format_convoy_table(vehicles['per_vehicle']), file=stream)
+    print(_followers_line(vehicles['per_vehicle']), file=stream)
     print(f'wrote {", ".join(p.name for p in files)} to {out_dir}', file=stream)
     return summary

@@ -20,7 +20,7 @@ from terrain_soil.core.results import MECHANISMS, StepResult, VEHICLE_FIELDS
 from terrain_soil.report.log import ResultLog
 from terrain_soil.report.summary import summarize
 
-__all__ = ['FleetLog', 'fleet_wheel_names']
+__all__ = ['FleetLog', 'fleet_wheel_names', 'vehicle_entry', 'vehicles_section']
 
 # Vehicle-row fields that add over the vehicles; the others take the smallest (the worst).
 _ADDED = np.array([f in ('total_power_w', 'total_energy_j') for f in VEHICLE_FIELDS])
@@ -39,6 +39,50 @@ _VEHICLE_KEYS = (
 def _r(value: float, digits: int) -> float | None:
     value = float(value)
     return round(value, digits) if math.isfinite(value) else None
+
+
+def vehicle_entry(summary: Mapping[str, Any]) -> dict[str, Any]:
+    """
+    Return one vehicle's entry of summary.json's ``vehicles`` section, from its own summary.
+
+    Its energy (in total and by mechanism) [J], distance [m], energy per metre [J/m],
+    compaction per metre [J/m] and share of the energy, max sinkage [m], mean power [W],
+    stale steps and steps.
+    """
+    entry = {key: summary[key] for key in _VEHICLE_KEYS}
+    energy = summary['energy_j'] or 0.0
+    distance = summary['distance_m'] or 0.0
+    compaction = summary['energy_by_mechanism_j']['compaction'] or 0.0
+    entry['compaction_per_distance_j_m'] = _r(compaction / distance, 4) if distance else None
+    entry['compaction_share'] = _r(compaction / energy, 6) if energy else None
+    entry['steps'] = summary['steps']
+    return entry
+
+
+def vehicles_section(summaries: Mapping[str, Mapping[str, Any]]) -> dict[str, Any]:
+    """
+    Build summary.json's ``vehicles`` section from each vehicle's own summary.
+
+    ``names``, ``per_vehicle`` (:func:`vehicle_entry` of each) and ``total``: the energy,
+    energy by mechanism and distance summed over the vehicles, and the deepest sinkage.
+    The evaluator and the demo's convoy write the same section.
+    """
+    per_vehicle = {name: vehicle_entry(s) for name, s in summaries.items()}
+    energy = np.zeros(len(MECHANISMS))
+    for s in summaries.values():
+        energy += [s['energy_by_mechanism_j'][m] or 0.0 for m in MECHANISMS]
+    distance_m = sum(v['distance_m'] or 0.0 for v in per_vehicle.values())
+    sinkage = [v['max_sinkage_m'] for v in per_vehicle.values() if v['max_sinkage_m'] is not None]
+    return {
+        'names': list(summaries),
+        'per_vehicle': per_vehicle,
+        'total': {
+            'energy_j': _r(energy.sum(), 3),
+            'energy_by_mechanism_j': {m: _r(energy[k], 3) for k, m in enumerate(MECHANISMS)},
+            'distance_m': _r(distance_m, 4),
+            'max_sinkage_m': max(sinkage) if sinkage else None,
+        },
+    }
 
 
 def fleet_wheel_names(vehicles: Sequence[tuple[str, Sequence[str]]]) -> list[str]:
@@ -142,41 +186,23 @@ class FleetLog:
         Summarize the run as :func:`~terrain_soil.report.summary.summarize`, with ``vehicles``.
 
         ``distance_m`` is the sum of the vehicles' distances (vehicle-metres), and
-        ``energy_per_distance_j_m`` the energy of all over it. ``vehicles`` holds
-        ``per_vehicle``: each vehicle's energy (in total and by mechanism) [J],
-        distance [m], energy per metre [J/m], max sinkage [m], mean power [W] and stale
-        steps; and ``total``: the energy, energy by mechanism, distance and max
-        sinkage over all.
+        ``energy_per_distance_j_m`` the energy of all over it; ``vehicles`` is
+        :func:`vehicles_section` of the vehicles' own summaries.
         """
         summary = summarize(
             self.log, duration_s=duration_s, rate_hz=rate_hz, rejections=rejections, extra=extra
         )
-        per_vehicle = {}
-        energy = np.zeros(len(MECHANISMS))
-        distance_m = 0.0
-        for name, log in self.vehicle_logs.items():
-            own = summarize(log, duration_s=duration_s, rate_hz=rate_hz)
-            per_vehicle[name] = {key: own[key] for key in _VEHICLE_KEYS}
-            totals = log.totals()
-            energy += totals.energy_j.sum(axis=0)
-            distance_m += totals.distance_m
-        total_j = float(energy.sum())
+        section = vehicles_section({
+            name: summarize(log, duration_s=duration_s, rate_hz=rate_hz)
+            for name, log in self.vehicle_logs.items()
+        })
+        distance_m = section['total']['distance_m'] or 0.0
         summary['distance_m'] = _r(distance_m, 4)
         summary['energy_per_distance_j_m'] = (
             _r(summary['energy_j'] / distance_m, 4)
             if distance_m > 0.0 and summary['energy_j'] is not None
             else None
         )
-        summary['vehicles'] = {
-            'names': list(self.vehicle_logs),
-            'per_vehicle': per_vehicle,
-            'total': {
-                'energy_j': _r(total_j, 3),
-                'energy_by_mechanism_j': {
-                    m: _r(energy[k], 3) for k, m in enumerate(MECHANISMS)
-                },
-                'distance_m': _r(distance_m, 4),
-                'max_sinkage_m': summary['max_sinkage_m'],
-            },
-        }
+        section['total']['max_sinkage_m'] = summary['max_sinkage_m']
+        summary['vehicles'] = section
         return summary
