@@ -6,8 +6,10 @@ Drives a Stryker (``config/stryker_cl.yaml``; wheel states built as
 coordinates) ``--km`` kilometres out at ``--speed-m-s`` and back on the same track
 (a U-turn: heading pi, so the wheels run in the outbound ruts), one
 ``TerrainModel.step`` per tick at ``--rate-hz``. Every ``--report-every-m`` metres
-it prints the distance, the process RSS (``/proc/self/statm``), the resident tiles
-and the step's median / p99 / max over the last segment; at the end the outbound
+it prints the distance, the process RSS (``/proc/self/statm``), the resident tiles,
+the step's median / p99 / max wall time and its CPU time (``time.thread_time``) over
+the last segment, and with spilling the CPU time of the residency's ``maintain``
+calls inside the steps (and how many took over 0.3 ms); at the end the outbound
 and return compaction energy per metre and mean compaction power (the return leg
 sees the outbound ruts, so its figures are lower).
 
@@ -92,6 +94,20 @@ class Drive:
         self.all_steps: list[np.ndarray] = []
         self.gc = GcWatch()
         self.next_report_m = args.report_every_m
+        # CPU time of each step and of each maintain call inside it (thread_time) [s].
+        self.step_cpu_s: list[float] = []
+        self.maintain_cpu_s: list[float] = []
+        if residency is not None:
+            maintain = residency.maintain
+
+            def timed(*a, **kw):
+                start = time.thread_time()
+                try:
+                    return maintain(*a, **kw)
+                finally:
+                    self.maintain_cpu_s.append(time.thread_time() - start)
+
+            residency.maintain = timed
 
     def leg(self, x_start_m: float, direction: float, distance_m: float) -> tuple[float, float]:
         """Drive one leg; return its compaction energy [J] and duration [s]."""
@@ -112,9 +128,10 @@ class Drive:
                 table0, gc0 = getattr(grid, '_table_key', None), self.gc.count
                 flt0 = resource.getrusage(resource.RUSAGE_THREAD).ru_minflt
                 cpu0 = time.thread_time()
-            start = time.perf_counter()
+            start, cpu_start = time.perf_counter(), time.thread_time()
             result = model.step(dt, wheels)
             step_s = time.perf_counter() - start
+            self.step_cpu_s.append(time.thread_time() - cpu_start)
             if args.attribute:
                 cpu_s = time.thread_time() - cpu0
                 flt = resource.getrusage(resource.RUSAGE_THREAD).ru_minflt - flt0
@@ -144,8 +161,19 @@ class Drive:
             f'{resident_tiles(self.model.grid)} | {np.median(step_ms):.3f} | '
             f'{np.percentile(step_ms, 99):.3f} | {step_ms.max():.1f} | {step_ms.mean():.3f} |'
         )
+        cpu_ms = np.array(self.step_cpu_s) * 1e3
+        self.step_cpu_s = []
+        line += (
+            f' {np.median(cpu_ms):.3f} / {np.percentile(cpu_ms, 99):.3f} / {cpu_ms.max():.2f} |'
+        )
         if self.residency is not None:
             line += f' {len(self.residency.store)} |'
+            ms = np.array(self.maintain_cpu_s or [0.0]) * 1e3
+            self.maintain_cpu_s = []
+            line += (
+                f' {np.median(ms):.3f} / {np.percentile(ms, 99):.3f} / {ms.max():.2f} | '
+                f'{int(np.sum(ms > 0.3))} |'
+            )
         print(line, flush=True)
 
     def attribution(self) -> None:
@@ -324,9 +352,14 @@ def main(argv: list[str] | None = None) -> int:
         + (f', tiles beyond {args.resident_radius_m:g} m spilled to '
            f'{residency.store.directory}' if residency else ', no spill')
     )
-    header = '| distance | RSS | resident tiles | median ms | p99 ms | max ms | mean ms |'
+    header = (
+        '| distance | RSS | resident tiles | median ms | p99 ms | max ms | mean ms '
+        '| step CPU median / p99 / max ms |'
+    )
     if residency is not None:
-        header += ' spilled tiles |'
+        header += (
+            ' spilled tiles | maintain CPU median / p99 / max ms | maintain calls > 0.3 ms |'
+        )
     print(header)
     print('|' + '---|' * header.count(' |'))
     start = time.perf_counter()

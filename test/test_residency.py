@@ -53,6 +53,10 @@ class FakeGrid:
     def allocated_keys(self):
         return list(self.tiles)
 
+    @property
+    def n_tiles(self) -> int:
+        return len(self.tiles)
+
 
 def rutted(key: tuple[int, int]) -> dict[str, np.ndarray]:
     """Return a tile with a rut band of values that use every mantissa bit."""
@@ -93,17 +97,121 @@ def assert_same(a: dict, b: dict) -> None:
         assert a[k].dtype == b[k].dtype and a[k].tobytes() == b[k].tobytes()
 
 
-def test_far_tiles_spill_within_the_budget(store):
-    grid, originals = line_grid(60)  # 96 m of tiles
-    residency = Residency(grid, store, 20.0, tiles_per_call=3, allocate_per_call=0)
+def test_far_tiles_spill_oldest_first_within_the_budget(store):
+    grid, originals = line_grid(60)  # 96 m of tiles, allocated from the origin on
+    residency = Residency(
+        grid, store, 20.0, tiles_per_call=3, checks_per_call=20, allocate_per_call=0,
+        work_per_call=99,
+    )
     residency.maintain([(0.0, 0.8)], [(0.0, 0.0)])
     far = {k for k in originals if (k[0] * TILE_M) > 20.0}
-    assert len(store) == 3  # the per-call budget, the farthest first
-    assert set(store.keys()) == {(59, 0), (58, 0), (57, 0)}
+    # The 20 oldest were checked: 13..19 are far, 3 of them go (the per-call budget).
+    assert set(store.keys()) == {(13, 0), (14, 0), (15, 0)}
+    residency.maintain([(0.0, 0.8)], [(0.0, 0.0)])
+    # The far ones over the budget come first in the next call.
+    assert set(store.keys()) == {(k, 0) for k in range(13, 19)}
     settle(residency, (0.0, 0.8))
     assert set(store.keys()) == far
     assert set(grid.allocated_keys()) == set(originals) - far
     assert residency.counts['spilled'] == len(far)
+
+
+def test_near_tiles_go_to_the_back_of_the_queue(store):
+    grid, originals = line_grid(30)
+    residency = Residency(
+        grid, store, 20.0, tiles_per_call=8, checks_per_call=5, check_every=1,
+        allocate_per_call=0, work_per_call=99,
+    )
+    for _ in range(2):  # tiles 0..9: near, to the back
+        residency.maintain([(0.0, 0.8)], [(0.0, 0.0)])
+    assert len(store) == 0
+    residency.maintain([(0.0, 0.8)], [(0.0, 0.0)])  # 10..14: 13 and 14 are far
+    assert set(store.keys()) == {(13, 0), (14, 0)}
+    for _ in range(3):  # 15..29
+        residency.maintain([(0.0, 0.8)], [(0.0, 0.0)])
+    assert len(store) == 17
+    # At the far end the tiles checked first are the ones sent to the back: 0..12.
+    residency.maintain([(29 * TILE_M, 0.8)], [(0.0, 0.0)])
+    store.flush()
+    assert {(k, 0) for k in range(5)} <= set(store.keys())
+
+
+def test_restores_and_spills_keep_to_the_budget(store):
+    grid, originals = line_grid(60)
+    residency = Residency(grid, store, 20.0, tiles_per_call=2, allocate_per_call=0)
+    settle(residency, (0.0, 0.8))
+    assert len(store) == 47
+    # Jump to the far end: 30 spilled tiles are near at once, and 30 resident ones far.
+    counts = dict(residency.counts)
+    for _ in range(300):
+        residency.maintain([(59 * TILE_M, 0.8)], [(0.0, 0.0)])
+        store.flush()
+        for name in ('restored', 'spilled'):
+            assert residency.counts[name] - counts[name] <= 2
+        counts = dict(residency.counts)
+    # Back within 20 m less the margin (3.2 m) of the point: tiles 48..59.
+    assert counts['restored'] == 12 and {(k, 0) for k in range(48, 60)} <= set(grid.tiles)
+    assert (0, 0) not in grid.tiles
+    for key in originals:
+        arrays = grid.tiles[key] if key in grid.tiles else store.get(key)
+        assert_same(arrays, originals[key])
+
+
+def test_a_call_moves_no_more_tiles_than_its_work(store):
+    grid, originals = line_grid(60)
+    residency = Residency(
+        grid, store, 20.0, tiles_per_call=8, allocate_per_call=8, work_per_call=3,
+        lookahead_s=1.0, reach_m=2.0,
+    )
+    moved = 0
+    for i in range(400):  # out along the line and back: spills, restores, allocations
+        x_m = 0.2 * i if i < 200 else 0.2 * (400 - i)
+        residency.maintain([(x_m, 0.8)], [(10.0 if i < 200 else -10.0, 0.0)])
+        store.flush()
+        total = sum(residency.counts[k] for k in ('spilled', 'restored', 'allocated'))
+        assert total - moved <= 3
+        moved = total
+    assert residency.counts['spilled'] > 20 and residency.counts['restored'] > 20
+    for key in originals:
+        arrays = grid.tiles[key] if key in grid.tiles else store.get(key)
+        assert_same(arrays, originals[key])
+
+
+def test_the_tiles_ahead_are_the_swept_box_of_the_wheels_nearest_first(store):
+    grid = FakeGrid()
+    residency = Residency(grid, store, 50.0, lookahead_s=2.0, reach_m=1.0)
+    wheels = np.array([(0.5, 0.5), (0.5, 2.5), (4.5, 0.5), (4.5, 2.5)])  # one vehicle
+    ahead = residency._ahead(wheels, np.tile((10.0, 0.0), (4, 1)), residency._groups(wheels))
+    # The box x 0.5..4.5, y 0.5..2.5 swept 20 m along +x, widened by 1 m.
+    last = int((24.5 + 1.0) // TILE_M)
+    expected = {(x, y) for x in range(-1, last + 1) for y in (-1, 0, 1, 2)}
+    assert set(ahead) == expected and len(ahead) == len(expected)
+    assert [k[0] for k in ahead] == sorted(k[0] for k in ahead)  # nearest first
+    back = residency._ahead(wheels, np.tile((-10.0, 0.0), (4, 1)), residency._groups(wheels))
+    assert [k[0] for k in back] == sorted((k[0] for k in back), reverse=True)
+    # Two vehicles far apart: two boxes, not the box of both.
+    two = np.vstack((wheels, wheels + (500.0, 0.0)))
+    assert len(residency._groups(two)) == 2
+    both = residency._ahead(two, np.zeros((8, 2)), residency._groups(two))
+    # Each box widened by 1 m: x -0.5..5.5 m (5 tiles) and 499.5..505.5 m (4), 4 rows.
+    assert len(both) == 5 * 4 + 4 * 4
+    # A diagonal drive takes every tile within reach of each wheel's path.
+    v = np.tile((7.0, 7.0), (4, 1))
+    diagonal = set(residency._ahead(wheels, v, residency._groups(wheels)))
+    for f in np.linspace(0.0, 1.0, 200):
+        for x, y in wheels + f * 2.0 * v[0]:
+            for dx in (-1.0, 0.0, 1.0):
+                for dy in (-1.0, 0.0, 1.0):
+                    key = (int(np.floor((x + dx) / TILE_M)), int(np.floor((y + dy) / TILE_M)))
+                    assert key in diagonal
+
+
+def test_tiles_the_grid_allocated_itself_are_spilled_too(store):
+    grid, _ = line_grid(5)
+    residency = Residency(grid, store, 20.0, allocate_per_call=0)
+    grid.tile_slot(40, 0)  # a step's own new tile, 64 m away
+    settle(residency, (0.0, 0.8), calls=5)
+    assert set(store.keys()) == {(40, 0)}
 
 
 def test_spilled_tiles_come_back_bit_exact(store):
@@ -123,7 +231,9 @@ def test_spilled_tiles_come_back_bit_exact(store):
 
 def test_the_step_finds_a_spilled_tile_through_the_hook(store):
     grid, originals = line_grid(40)
-    residency = Residency(grid, store, 20.0, tiles_per_call=50, allocate_per_call=0)
+    residency = Residency(
+        grid, store, 20.0, tiles_per_call=50, allocate_per_call=0, work_per_call=99
+    )
     settle(residency, (0.0, 0.8), calls=3)
     assert (30, 0) in store
     grid.tile_slot(30, 0)  # what a step does; prefetch has not brought it back
@@ -139,9 +249,11 @@ def test_tiles_ahead_are_allocated_a_few_per_call(store):
     residency = Residency(
         grid, store, 50.0, allocate_per_call=2, lookahead_s=2.0, reach_m=2.0
     )
-    residency.maintain([(0.8, 0.8)], [(10.0, 0.0)])
-    assert len(grid.fresh) == 1 + 2
-    settle(residency, (0.8, 0.8), (10.0, 0.0), calls=40)
+    for _ in range(40):
+        fresh = len(grid.fresh)
+        residency.maintain([(0.8, 0.8)], [(10.0, 0.0)])
+        assert len(grid.fresh) - fresh <= 2
+    assert len(grid.fresh) > 1 + 2
     # 20 m ahead plus 2 m of reach, 2 m to each side.
     xs = {k[0] for k in grid.tiles}
     assert min(xs) == -1 and max(xs) == int(np.floor((0.8 + 20.0 + 2.0) / TILE_M))
@@ -150,7 +262,9 @@ def test_tiles_ahead_are_allocated_a_few_per_call(store):
 
 def test_a_full_disk_keeps_tiles_resident_and_stops_spilling(store, monkeypatch):
     grid, originals = line_grid(30)
-    residency = Residency(grid, store, 20.0, tiles_per_call=2, allocate_per_call=0)
+    residency = Residency(
+        grid, store, 20.0, tiles_per_call=2, allocate_per_call=0, work_per_call=99
+    )
     store.put((99, 0), rutted((99, 0)))  # record the layout while the disk has room
     store.flush()
     store.take((99, 0))
@@ -188,7 +302,9 @@ def test_a_store_of_another_grid_is_refused(tmp_path):
 
 def test_all_tiles_sees_resident_and_spilled_tiles(store):
     grid, originals = line_grid(40)
-    residency = Residency(grid, store, 20.0, tiles_per_call=50, allocate_per_call=0)
+    residency = Residency(
+        grid, store, 20.0, tiles_per_call=50, allocate_per_call=0, work_per_call=99
+    )
     settle(residency, (0.0, 0.8), calls=3)
     assert len(store) > 0 and len(grid.tiles) < 40
     seen = dict(residency.all_tiles())
@@ -201,7 +317,9 @@ def test_all_tiles_sees_resident_and_spilled_tiles(store):
 
 def test_clear_forgets_spilled_tiles(store):
     grid, _ = line_grid(40)
-    residency = Residency(grid, store, 20.0, tiles_per_call=50, allocate_per_call=0)
+    residency = Residency(
+        grid, store, 20.0, tiles_per_call=50, allocate_per_call=0, work_per_call=99
+    )
     settle(residency, (0.0, 0.8), calls=3)
     residency.clear()
     assert len(store) == 0
@@ -215,7 +333,9 @@ def test_radius_smaller_than_the_reach_is_refused(store):
 
 def test_spilled_tiles_rest_as_the_resident_ones(store):
     grid, originals = line_grid(40)
-    residency = Residency(grid, store, 20.0, tiles_per_call=50, allocate_per_call=0)
+    residency = Residency(
+        grid, store, 20.0, tiles_per_call=50, allocate_per_call=0, work_per_call=99
+    )
     settle(residency, (0.0, 0.8), calls=3)
     assert (30, 0) in store and (31, 0) in store
     for gap_s in (0.3, 1.7):
@@ -275,12 +395,14 @@ def test_a_drive_with_spilling_is_bit_identical_to_one_without(tmp_path):
 
 def test_without_the_hook_the_stored_tile_wins_over_one_made_anew(store):
     grid, originals = line_grid(40)
-    residency = Residency(grid, store, 20.0, tiles_per_call=50, allocate_per_call=0)
+    residency = Residency(
+        grid, store, 20.0, tiles_per_call=50, allocate_per_call=0, work_per_call=99
+    )
     settle(residency, (0.0, 0.8), calls=3)
     assert (30, 0) in store
     grid.on_missing_tile = None  # a grid that does not ask
     grid.tile_slot(30, 0)
     assert grid.fresh == [(30, 0)]
-    settle(residency, (30 * TILE_M, 0.8), calls=5)
+    settle(residency, (30 * TILE_M, 0.8), calls=10)
     assert residency.counts['overwritten'] == 1
     assert_same(grid.tiles[(30, 0)], originals[(30, 0)])

@@ -164,6 +164,8 @@ class SoilGrid(TilePool):
             self.code_index = np.zeros((capacity, self.cells_per_tile), self.soil_codes.dtype)
         self._table_key: tuple[bytes, ...] | None = None
         self._blocks: dict[tuple[int, int, int, int], NDArray] = {}
+        # The cached blocks that hold each tile: a release drops only those.
+        self._tile_blocks: dict[tuple[int, int], set[tuple[int, int, int, int]]] = {}
         # Element indices handed out before this call may now be stale.
         self.generation = getattr(self, 'generation', 0) + 1
 
@@ -323,6 +325,9 @@ class SoilGrid(TilePool):
                         dtype=np.int64,
                     )
                     self._blocks[block] = slots
+                    for x in range(x0, x1 + 1):
+                        for y in range(y0, y1 + 1):
+                            self._tile_blocks.setdefault((x, y), set()).add(block)
                 table[r, : slots.shape[0], : slots.shape[1]] = slots
             self._table_key = key
             self._table = (table.reshape(-1), span)

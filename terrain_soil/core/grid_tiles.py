@@ -27,7 +27,8 @@ class TilePool:
     Slot bookkeeping of the grid's tiles (a mixin of :class:`SoilGrid`).
 
     The grid provides ``state``, ``code_index``, ``_grow``, ``_before_write``, the
-    caches ``_table_key`` and ``_blocks`` and ``generation``.
+    caches ``_table_key``, ``_table``, ``_blocks`` (the slots of a block of tiles) and
+    ``_tile_blocks`` (the cached blocks that hold each tile) and ``generation``.
     """
 
     #: Called by ``tile_slot`` with the key of a tile it does not hold; the arrays it
@@ -121,9 +122,21 @@ class TilePool:
         self._slot_keys[slot] = None
         heapq.heappush(self._free, slot)
         self._resident = None
-        self._table_key = None
-        self._blocks = {}
+        self._forget_blocks(key, slot)
         self.generation += 1
+
+    def _forget_blocks(self, key: tuple[int, int], slot: int) -> None:
+        """
+        Drop the cached tile blocks that hold a released tile, and the table if it names it.
+
+        The other blocks keep their slots (a release moves no other tile), so a release
+        far from the wheels costs the next step no rebuild of its tile table.
+        """
+        for block in self._tile_blocks.pop((int(key[0]), int(key[1])), ()):
+            self._blocks.pop(block, None)
+        # (The table is padded with slot 0, so releasing slot 0 always drops it.)
+        if self._table_key is not None and bool((self._table[0] == slot).any()):
+            self._table_key = None
 
     def restore_tile(self, key: tuple[int, int], arrays: dict[str, NDArray]) -> int:
         """
