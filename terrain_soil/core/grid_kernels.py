@@ -21,8 +21,8 @@ import numba
 import numpy as np
 
 __all__ = [
-    'NO_CODES', 'column_densities', 'gather_relaxed', 'merge_elements', 'relax_flat', 'relax_rows',
-    'scatter_rows', 'stencil_elements',
+    'NO_CODES', 'column_densities', 'gather_relaxed', 'hash_insert', 'merge_elements',
+    'relax_flat', 'relax_rows', 'scatter_rows', 'stencil_elements',
 ]
 
 #: The ``codes`` of a grid without a terrain-code map: one time constant for all.
@@ -31,7 +31,9 @@ NO_CODES.flags.writeable = False
 
 
 @numba.njit(cache=True, nogil=True, inline='always')
-def _insert(e, p, bits, slots, slot_mask, unique_elem, first, inverse, count):  # pragma: no cover
+def hash_insert(  # pragma: no cover - compiled
+    e, p, bits, slots, slot_mask, unique_elem, first, inverse, count
+):
     """
     Take entry ``p`` naming element ``e`` into the open-addressing set; the new count.
 
@@ -113,7 +115,7 @@ def stencil_elements(
                 + (((cy & mask) >> lv) << (shift - lv))
                 + ((cx & mask) >> lv)
             )
-            count = _insert(e, p, bits, slots, slot_mask, unique_elem, first, inverse, count)
+            count = hash_insert(e, p, bits, slots, slot_mask, unique_elem, first, inverse, count)
             p += 1
     return count
 
@@ -258,7 +260,7 @@ def merge_elements(elements, unique_elem, first, inverse):  # pragma: no cover -
     slot_mask = (1 << bits) - 1
     count = 0
     for p in range(n):
-        count = _insert(
+        count = hash_insert(
             elements[p], p, bits, slots, slot_mask, unique_elem, first, inverse, count
         )
     return count

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import numba
 import numpy as np
+from terrain_soil.core.grid_kernels import hash_insert
 
 __all__ = ['block_lowering', 'lowering_blocks', 'surface_lowering']
 
@@ -37,7 +38,7 @@ def lowering_blocks(u_elem, layer_level, shift, element_layer, element_column): 
     slot_mask = (1 << bits) - 1
     slots = np.full(1 << bits, -1, dtype=np.int64)
     key_of = np.empty(n, dtype=np.int64)
-    deepest = np.empty(n, dtype=np.int64)
+    first = np.empty(n, dtype=np.int64)
     block_of = np.empty(n, dtype=np.int64)
     layer = np.empty(n, dtype=np.int64)
     n_blocks = 0
@@ -47,23 +48,13 @@ def lowering_blocks(u_elem, layer_level, shift, element_layer, element_column): 
         k = element_layer[e - tile * per_tile]
         layer[i] = k
         key = ((tile << (2 * shift)) + element_column[e - tile * per_tile]) * 64 + layer_level[k]
-        # Fibonacci hashing, linear probing (as SoilGrid.stencil_elements).
-        h = ((key * -7046029254386353131) >> (64 - bits)) & slot_mask
-        while True:
-            b = slots[h]
-            if b < 0:
-                slots[h] = n_blocks
-                key_of[n_blocks] = key
-                deepest[n_blocks] = k
-                block_of[i] = n_blocks
-                n_blocks += 1
-                break
-            if key_of[b] == key:
-                deepest[b] = max(deepest[b], k)
-                block_of[i] = b
-                break
-            h = (h + 1) & slot_mask
-    return key_of[:n_blocks], deepest[:n_blocks], block_of, layer
+        # The set of SoilGrid.stencil_elements (Fibonacci hashing, linear probing).
+        n_blocks = hash_insert(key, i, bits, slots, slot_mask, key_of, first, block_of, n_blocks)
+    deepest = np.zeros(n_blocks, dtype=np.int64)
+    for i in range(n):
+        b = block_of[i]
+        deepest[b] = max(deepest[b], layer[i])
+    return key_of[:n_blocks], deepest, block_of, layer
 
 
 @numba.njit(cache=True, nogil=True, error_model='numpy')
