@@ -9,6 +9,7 @@ vehicle of :class:`~terrain_soil.bridge.loop.LoopCore` (its model, inputs, topic
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 import enum
 from typing import Any
@@ -24,6 +25,7 @@ from terrain_soil.bridge.topics import TopicConfig
 from terrain_soil.core.fleet import FleetModel
 from terrain_soil.core.model import ModelError, TerrainModel
 from terrain_soil.core.results import StepResult
+from terrain_soil.core.vehicle import WheelStates
 
 __all__ = [
     'Lane',
@@ -67,22 +69,15 @@ def step_or_zero(
         Zero forces are returned then, and the model state is as before the step.
 
     """
-    try:
-        states = None
-        if abs(tracker.input_age_s(now_s)) <= stale_timeout_s:
-            states = tracker.wheel_states(now_s)
-        if states is None:
-            return model.zero_result(), True, None
-    except Exception as err:  # noqa: B902 - no input may end the loop
-        return model.zero_result(), False, f'wheel states failed: {type(err).__name__}: {err}'
-    # A step that raises leaves the model state as it was (TerrainModel.step).
-    try:
-        result = model.step(min(dt_s, stale_timeout_s), states)
-    except ModelError as err:
-        return model.zero_result(), False, str(err)
-    except Exception as err:  # noqa: B902 - no input may end the loop
-        return model.zero_result(), False, f'model step failed: {type(err).__name__}: {err}'
-    return result, False, None
+    (result,), (stale,), error = _update(
+        [tracker],
+        lambda: [model.zero_result()],
+        lambda dt, states: [model.step(dt, states[0])],
+        now_s,
+        dt_s,
+        stale_timeout_s,
+    )
+    return result, stale, error
 
 
 def fleet_step_or_zero(
@@ -106,27 +101,54 @@ def fleet_step_or_zero(
 
     """
     names = fleet.names
+
+    def step(dt: float, states: list[WheelStates | None]) -> list[StepResult]:
+        results = fleet.step(dt, dict(zip(names, states)))
+        return [results[n] for n in names]
+
+    return _update(
+        trackers,
+        lambda: list(fleet.zero_results().values()),
+        step,
+        now_s,
+        dt_s,
+        stale_timeout_s,
+    )
+
+
+def _update(
+    trackers: list[InputTracker],
+    zero: Callable[[], list[StepResult]],
+    step: Callable[[float, list[WheelStates | None]], list[StepResult]],
+    now_s: float,
+    dt_s: float,
+    stale_timeout_s: float,
+) -> tuple[list[StepResult], list[bool], str | None]:
+    """
+    One guarded update of one vehicle or a fleet: fresh states, the step, or zero forces.
+
+    A vehicle's states are None when its inputs are stale or missing; nothing steps
+    when all are. Any exception out of the states or the step gives ``zero()`` and its
+    text (see :func:`step_or_zero`); the model state is then as before the step.
+    """
+    n = len(trackers)
     try:
-        states = {
-            n: tracker.wheel_states(now_s)
-            if abs(tracker.input_age_s(now_s)) <= stale_timeout_s
-            else None
-            for n, tracker in zip(names, trackers)
-        }
+        states = [
+            t.wheel_states(now_s) if abs(t.input_age_s(now_s)) <= stale_timeout_s else None
+            for t in trackers
+        ]
     except Exception as err:  # noqa: B902 - no input may end the loop
-        zero = list(fleet.zero_results().values())
-        return zero, [False] * len(names), f'wheel states failed: {type(err).__name__}: {err}'
-    stale = [states[n] is None for n in names]
+        return zero(), [False] * n, f'wheel states failed: {type(err).__name__}: {err}'
+    stale = [s is None for s in states]
     if all(stale):
-        return list(fleet.zero_results().values()), stale, None
+        return zero(), stale, None
+    # A step that raises leaves the model state as it was (TerrainModel.step, FleetModel.step).
     try:
-        results = fleet.step(min(dt_s, stale_timeout_s), states)
+        return step(min(dt_s, stale_timeout_s), states), stale, None
     except ModelError as err:
-        return list(fleet.zero_results().values()), [False] * len(names), str(err)
+        return zero(), [False] * n, str(err)
     except Exception as err:  # noqa: B902 - no input may end the loop
-        zero = list(fleet.zero_results().values())
-        return zero, [False] * len(names), f'model step failed: {type(err).__name__}: {err}'
-    return [results[n] for n in names], stale, None
+        return zero(), [False] * n, f'model step failed: {type(err).__name__}: {err}'
 
 
 @dataclass(frozen=True)
