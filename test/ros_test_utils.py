@@ -231,6 +231,14 @@ class RosProcess:
         return out
 
 
+def node_command(*parameters: str, params_file: Path = PARAMS_FILE) -> list[str]:
+    """Return the node's command line: its console script, a parameters file, ``-p`` each."""
+    args = [str(NODE_EXECUTABLE), '--ros-args', '--params-file', str(params_file)]
+    for parameter in parameters:
+        args += ['-p', parameter]
+    return args
+
+
 def start_process(args: Sequence[str], env: Mapping[str, str]) -> RosProcess:
     """Start a ROS process in the repository folder."""
     out, err = tempfile.TemporaryFile('w+'), tempfile.TemporaryFile('w+')

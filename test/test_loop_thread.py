@@ -27,9 +27,8 @@ from rclpy.parameter import Parameter
 from ros_test_utils import (
     call_service,
     fresh_context,
-    NODE_EXECUTABLE,
+    node_command,
     OutputCollector,
-    PARAMS_FILE,
     spin_until,
     start_process,
     trigger,
@@ -316,20 +315,12 @@ def test_under_sim_time_the_timer_follows_clock_not_the_thread() -> None:
 
 # --- the node process --------------------------------------------------------------------------
 def test_ctrl_c_stops_the_node_process_at_1_khz_cleanly() -> None:
-    args = [
-        str(NODE_EXECUTABLE),
-        '--ros-args',
-        '--params-file',
-        str(PARAMS_FILE),
-        '-p',
+    args = node_command(
         'grid.resolution_m:=0.1',
-        '-p',
         'update_rate_hz:=1000.0',
-        '-p',
         'loop_thread:=true',
-        '-p',
         'wrench_rate_hz:=20.0',
-    ]
+    )
     proc = start_process(args, os.environ)
     context = fresh_context()
     tester = rclpy.create_node('loop_thread_process_tester', context=context)

@@ -27,9 +27,8 @@ from rclpy.parameter import Parameter
 from ros_test_utils import (
     call_service,
     fresh_context,
-    NODE_EXECUTABLE,
+    node_command,
     OutputCollector,
-    PARAMS_FILE,
     spin_for,
     spin_until,
     start_process,
@@ -97,17 +96,7 @@ def test_an_exception_in_an_input_callback_is_counted_and_survived(
 
 def test_a_negative_clock_does_not_end_the_node_process() -> None:
     proc = start_process(
-        [
-            str(NODE_EXECUTABLE),
-            '--ros-args',
-            '--params-file',
-            str(PARAMS_FILE),
-            '-p',
-            'grid.resolution_m:=0.1',
-            '-p',
-            'use_sim_time:=true',
-        ],
-        os.environ,
+        node_command('grid.resolution_m:=0.1', 'use_sim_time:=true'), os.environ
     )
     context = fresh_context()
     tester = rclpy.create_node('clock_tester', context=context)

@@ -32,10 +32,10 @@ from rclpy.parameter import Parameter
 from ros_test_utils import (
     call_service,
     fresh_context,
+    node_command,
     NODE_EXECUTABLE,
     OutputCollector,
     Outputs,
-    PARAMS_FILE,
     RosProcess,
     SCRIPTED_STRYKER,
     spin_for,
@@ -52,16 +52,7 @@ from terrain_soil.core.params import default_values, TerrainParams
 # The model step costs about a third at 0.1 m of what it costs at 5 cm and its results
 # differ by < 1 %; the comparison below runs the model at the same resolution. Wrenches at
 # 20 Hz keep this Python test process, which receives everything, from falling behind.
-NODE_ARGS = [
-    str(NODE_EXECUTABLE),
-    '--ros-args',
-    '--params-file',
-    str(PARAMS_FILE),
-    '-p',
-    'grid.resolution_m:=0.1',
-    '-p',
-    'wrench_rate_hz:=20.0',
-]
+NODE_ARGS = node_command('grid.resolution_m:=0.1', 'wrench_rate_hz:=20.0')
 DRIVE_S = 4.0
 DEFAULTS = default_values()
 
@@ -194,7 +185,7 @@ def test_invalid_params_file_exits_2_with_one_line(tmp_path: Path, text: str, na
     path = tmp_path / 'bad.yaml'
     path.write_text(f'terrain_soil:\n  ros__parameters:\n    {text}\n')
     proc = start_process(
-        [str(NODE_EXECUTABLE), '--ros-args', '--params-file', str(path)], os.environ
+        node_command(params_file=path), os.environ
     )
     assert proc.wait(30.0) == 2
     stdout, stderr = proc.stop()
