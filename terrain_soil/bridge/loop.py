@@ -144,14 +144,6 @@ class Tick:
         """Build the all-wheel snapshot of the first vehicle (model time, wheel table)."""
         return self.lanes[0].snapshot_msg(types)
 
-    def totals_msg(self, types: MessageTypes) -> Any:
-        """Build the vehicle totals of the first vehicle."""
-        return self.lanes[0].totals_msg(types)
-
-    def wrench_msgs(self, types: MessageTypes, frames: list[str]) -> list[tuple[int, Any]]:
-        """``(wheel index, WrenchStamped)`` of the first vehicle's wheels due on this tick."""
-        return self.lanes[0].wrench_msgs(types, frames, self.time_s)
-
 
 class LoopCore:
     """
@@ -237,7 +229,6 @@ class LoopCore:
         self.input_reset_log: list[tuple[int | None, str, float, float]] = []
         #: Jumps back of the clock that drives the ticks.
         self.clock_resets = 0
-        self.wheel_frames = self.lanes[0].wheel_frames
         self._n_wheels = offset
         self._configure()
 

@@ -97,7 +97,7 @@ def keep_resident(
     world frame. Returns None, or the one-line note of a store that could not be
     written (the tiles then stay in memory and spilling stops).
     """
-    residency = getattr(grid, 'residency', None)
+    residency = grid.residency
     if residency is None:
         return None
     points = np.column_stack((x_m, y_m))
@@ -119,7 +119,7 @@ def world_velocity(
 
 def spill_counts(grid: SoilGrid) -> dict[str, int]:
     """Return the residency's counts (spilled, restored, ...) and tiles held on disk."""
-    residency = getattr(grid, 'residency', None)
+    residency = grid.residency
     if residency is None:
         return {}
     return {**residency.counts, 'on_disk': len(residency.store)}
@@ -127,7 +127,7 @@ def spill_counts(grid: SoilGrid) -> dict[str, int]:
 
 def bring_back_spilled(grid: SoilGrid) -> int:
     """Restore every spilled tile into the grid (before a save); return how many."""
-    residency = getattr(grid, 'residency', None)
+    residency = grid.residency
     return 0 if residency is None else residency.restore_all()
 
 
@@ -139,7 +139,7 @@ def move_residency(old: SoilGrid, new: SoilGrid, params: TerrainParams) -> None:
     """
     if old is new:
         return
-    if getattr(old, 'residency', None) is not None:
+    if old.residency is not None:
         old.residency.close()
         old.residency = None
         attach_residency(new, params)

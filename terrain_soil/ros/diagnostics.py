@@ -467,7 +467,7 @@ def diagnostic_statuses(
     message = f'{soil_values["grid_memory_mib"]} MiB in {grid.n_tiles} tiles'
     if 'tiles_on_disk' in soil_values:
         message += f', {soil_values["tiles_on_disk"]} on disk'
-    note = getattr(model, 'spill_note', None)
+    note = model.spill_note
     soil_values['spill_note'] = note or ''
     soil_status = Status(1 if note else 0, f'{NODE_NAME}: soil', note or message, soil_values)
     return [loop_status, inputs_status, soil_status]
