@@ -176,6 +176,17 @@ class Drive:
             )
         print(line, flush=True)
 
+    def overall(self) -> None:
+        """Print the step times of the whole drive: median, p99 (and its ratio), the slowest."""
+        ms = np.concatenate(self.all_steps)[:, 0] * 1e3
+        median, p99 = np.median(ms), np.percentile(ms, 99)
+        slowest = np.sort(ms)[::-1][:5]
+        print(
+            f'all {len(ms)} steps: median {median:.3f} ms, p99 {p99:.3f} ms (p99 / median '
+            f'{p99 / median:.2f}), over 5 ms: {int(np.sum(ms > 5.0))}, first step '
+            f'{ms[0]:.2f} ms, slowest {", ".join(f"{v:.1f}" for v in slowest)} ms'
+        )
+
     def attribution(self) -> None:
         """Print what the slowest steps did besides the physics."""
         rows = np.concatenate(self.all_steps)
@@ -328,12 +339,13 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument(
         '--tile-costs', action='store_true',
-        help='only print the CPU cost of tile operations (needs the tile API)',
+        help='only print the CPU cost of tile operations (needs the tile API; no spilling)',
     )
     args = parser.parse_args(argv)
     params = TerrainParams.from_yaml(CONFIG).replace({
         'grid.resolution_m': args.resolution_m,
-        'grid.resident_radius_m': args.resident_radius_m,
+        # The tile costs release and restore tiles by hand: the model must not spill them.
+        'grid.resident_radius_m': 0.0 if args.tile_costs else args.resident_radius_m,
         'grid.spill_dir': args.spill_dir,
     })
     model = TerrainModel(params)
@@ -374,6 +386,7 @@ def main(argv: list[str] | None = None) -> int:
         f'(return / outbound {back_j / out_j:.3f}); wall {wall_s:.0f} s'
     )
     print(f'compaction energy, all digits: outbound {out_j!r} J, return {back_j!r} J')
+    drive.overall()
     model.close()
     if args.attribute:
         drive.attribution()

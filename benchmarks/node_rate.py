@@ -24,6 +24,10 @@ and ``grid 0.05 m`` (the default grid). Usage::
 With ``--vehicles N`` the node serves N Strykers named v1 ... vN (``vehicles.names``),
 25 m apart on the circle; the table's rates and periods are the first vehicle's snapshots.
 
+With ``--beside-model`` a process beside the node steps the model at 5 cm without pause
+for the whole run: the load that a model moved to a process of its own (on the second
+core) would put beside the node's loop, to see whether the loop itself still holds its rate.
+
 All DDS traffic stays on loopback, in a domain of this process (terrain_soil.ros.env).
 """
 
@@ -332,8 +336,51 @@ def main(argv: Sequence[str] | None = None) -> int:
         default=0,
         help='serve N Strykers v1 ... vN 25 m apart (vehicles.names); 0: one unnamed vehicle',
     )
+    parser.add_argument(
+        '--beside-model', action='store_true',
+        help='run a process beside the node that steps the model (5 cm) without pause: the '
+        'load a model process on the second core would add',
+    )
     args = parser.parse_args(argv)
     print(f'ROS domain {ROS_DOMAIN_ID}, loopback only', file=sys.stderr, flush=True)
+    beside = start_model_beside() if args.beside_model else None
+    try:
+        runs = run_all(args)
+    finally:
+        if beside is not None:
+            beside.kill()
+            beside.wait()
+    print(table(runs))
+    notes = {n for r in runs for n in r.notes}
+    notes |= {f'ticks called by the node {r.ticked_by}' for r in runs if r.ticked_by != '-'}
+    if beside is not None:
+        notes.add('a process beside the node stepped the model without pause (--beside-model)')
+    for note in sorted(notes):
+        print(f'\nnote: {note}')
+    return 0
+
+
+def start_model_beside() -> subprocess.Popen:
+    """Start a process that steps the Stryker model at 5 cm until killed (no DDS)."""
+    script = (
+        'import numpy as np\n'
+        'from terrain_soil.core.model import TerrainModel\n'
+        'from terrain_soil.core.params import TerrainParams\n'
+        'from terrain_soil.core.vehicle import wheel_states_from_vehicle\n'
+        f'p = TerrainParams.from_yaml({str(PARAMS_FILE)!r})\n'
+        'm = TerrainModel(p)\n'
+        'spin = np.full(len(p.wheel_names), 3.15 / m.rolling_radius_m)\n'
+        'i = 0\n'
+        'while True:\n'
+        '    m.step(0.001, wheel_states_from_vehicle(p, x_m=0.003 * i, y_m=0.0, yaw_rad=0.0,'
+        ' vx_m_s=3.0, vy_m_s=0.0, yaw_rate_rad_s=0.0, spin_rad_s=spin))\n'
+        '    i += 1\n'
+    )
+    return subprocess.Popen([sys.executable, '-c', script], stdout=subprocess.DEVNULL)
+
+
+def run_all(args: argparse.Namespace) -> list:
+    """Run every configuration at every rate; return the runs."""
     runs = []
     for config in args.configs:
         for rate in args.rates:
@@ -347,12 +394,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 flush=True,
             )
             runs.append(run)
-    print(table(runs))
-    notes = {n for r in runs for n in r.notes}
-    notes |= {f'ticks called by the node {r.ticked_by}' for r in runs if r.ticked_by != '-'}
-    for note in sorted(notes):
-        print(f'\nnote: {note}')
-    return 0
+    return runs
 
 
 if __name__ == '__main__':

@@ -17,9 +17,12 @@ def test_a_far_release_keeps_the_table_and_the_other_blocks():
     far = (10**6, 0)
     grid.tile_slot(*far)
     table, blocks = grid._table_key, dict(grid._blocks)
+    generation, table_generation = grid.generation, grid.table_generation
     assert table is not None and blocks
     grid.release_tile(far)
     assert grid._table_key is table and grid._blocks == blocks  # nothing to rebuild
+    # The stencils' element indices stay valid, so the step keeps its topology.
+    assert grid.generation == generation + 1 and grid.table_generation == table_generation
 
 
 def test_a_release_under_the_wheels_drops_the_blocks_that_hold_it():
@@ -32,8 +35,9 @@ def test_a_release_under_the_wheels_drops_the_blocks_that_hold_it():
     others = set(grid._blocks) - holding
     assert holding
     arrays = grid.export_tile(key)
+    table_generation = grid.table_generation
     grid.release_tile(key)
-    assert grid._table_key is None
+    assert grid._table_key is None and grid.table_generation == table_generation + 1
     assert not holding & set(grid._blocks) and others <= set(grid._blocks)
     grid.restore_tile(key, arrays)
 

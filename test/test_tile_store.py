@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import errno
+import sys
 import threading
 
 import numpy as np
 import pytest
 from terrain_soil.core import tile_store
-from terrain_soil.core.tile_store import TileStore, TileStoreError
+from terrain_soil.core.tile_store import GIL_SWITCH_INTERVAL_S, TileStore, TileStoreError
 
 SIGNATURE = {'resolution_m': 0.05, 'tile_cells': 32, 'layer_bottoms_m': [0.1, 0.3]}
 
@@ -247,3 +248,14 @@ def test_clear_forgets_every_tile(store):
     assert list(store.session_dir.iterdir()) == []
     with pytest.raises(KeyError):
         store.get((0, 0))
+
+
+def test_the_writer_thread_shortens_the_gil_switch_interval(tmp_path, monkeypatch):
+    monkeypatch.setattr(sys, 'getswitchinterval', lambda: 0.005)
+    set_to = []
+    monkeypatch.setattr(sys, 'setswitchinterval', set_to.append)
+    with TileStore(tmp_path, signature=SIGNATURE) as s:
+        assert set_to == []  # nothing until the first tile starts the thread
+        s.put((0, 0), tile(0))
+        s.flush()
+    assert set_to == [GIL_SWITCH_INTERVAL_S] and GIL_SWITCH_INTERVAL_S <= 0.001

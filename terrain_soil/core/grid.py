@@ -54,6 +54,7 @@ from terrain_soil.core.grid_kernels import (
 )
 from terrain_soil.core.grid_layout import TileLayout
 from terrain_soil.core.grid_tiles import TilePool
+from terrain_soil.core.pool_memory import lazy_zeros
 from terrain_soil.core.snapshot import PendingSnapshot
 from terrain_soil.core.soil_codes import element_codes, SoilCodes
 from terrain_soil.core.soil_state import (
@@ -157,17 +158,22 @@ class SoilGrid(TilePool):
         # Zeroed memory is only reserved until touched, so a large capacity costs nothing
         # until tiles are used (each is initialized when allocated) and the pool rarely
         # has to grow, which would copy it in the middle of a step.
-        self.state = np.zeros((capacity, self.elements_per_tile, 4))
+        # Without huge pages (see pool_memory): a first touch must not wait for one.
+        self.state = lazy_zeros((capacity, self.elements_per_tile, 4))
         #: Code index of every column, (tiles, cells), with a map only.
         self.code_index = None
         if self.soil_codes is not None:
-            self.code_index = np.zeros((capacity, self.cells_per_tile), self.soil_codes.dtype)
+            self.code_index = lazy_zeros((capacity, self.cells_per_tile), self.soil_codes.dtype)
         self._table_key: tuple[bytes, ...] | None = None
         self._blocks: dict[tuple[int, int, int, int], NDArray] = {}
         # The cached blocks that hold each tile: a release drops only those.
         self._tile_blocks: dict[tuple[int, int], set[tuple[int, int, int, int]]] = {}
         # Element indices handed out before this call may now be stale.
         self.generation = getattr(self, 'generation', 0) + 1
+        #: Bumped when element indices from the tile table may be stale: a new pool, or a
+        #: release of a tile the table holds. A release elsewhere (far tiles spilled every
+        #: few steps) keeps the stencils' elements, so the step does not rebuild them.
+        self.table_generation = getattr(self, 'table_generation', 0) + 1
 
     def _grow(self) -> None:
         old = self.state

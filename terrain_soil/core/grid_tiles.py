@@ -28,7 +28,8 @@ class TilePool:
 
     The grid provides ``state``, ``code_index``, ``_grow``, ``_before_write``, the
     caches ``_table_key``, ``_table``, ``_blocks`` (the slots of a block of tiles) and
-    ``_tile_blocks`` (the cached blocks that hold each tile) and ``generation``.
+    ``_tile_blocks`` (the cached blocks that hold each tile), ``generation`` (bumped by
+    every release) and ``table_generation`` (bumped when the tile table is dropped).
     """
 
     #: Called by ``tile_slot`` with the key of a tile it does not hold; the arrays it
@@ -137,6 +138,7 @@ class TilePool:
         # (The table is padded with slot 0, so releasing slot 0 always drops it.)
         if self._table_key is not None and bool((self._table[0] == slot).any()):
             self._table_key = None
+            self.table_generation += 1
 
     def restore_tile(self, key: tuple[int, int], arrays: dict[str, NDArray]) -> int:
         """

@@ -47,6 +47,7 @@ from terrain_soil.core.terrain_codes_out import wheel_terrain_codes
 from terrain_soil.core.terrain_map import load_terrain_map, TerrainMapError
 from terrain_soil.core.track_forces import TrackForces
 from terrain_soil.core.vehicle import ModelError, wheel_arrays, WheelStates
+from terrain_soil.core.warm_up import warm_kernels
 from terrain_soil.core.wheel_forces import WheelForces
 from terrain_soil.core.wheel_loads import (
     check_footprint_loads, vehicle_wheel_loads_n, wheel_load_array,
@@ -103,6 +104,8 @@ class TerrainModel(SavedStateMixin):
         self.spill_note: str | None = None
         self._stencils = self._new_stencils()
         self.reset()
+        # The first model of a process loads the compiled kernels now, not in its first step.
+        warm_kernels(params, TerrainModel)
 
     # --- construction ---------------------------------------------------------
     @property

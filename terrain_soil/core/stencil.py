@@ -320,12 +320,13 @@ class StencilCache:
         """
         Element indices of the current set at the patch-centre cells, and the shared ones.
 
-        Kept while no wheel changes cell or bin and the grid keeps its elements: at a
-        1 kHz step a wheel at 3 m/s stays in a 5 cm cell for about 16 steps.
+        Kept while no wheel changes cell or bin and the grid keeps the tiles of its tile
+        table (``grid.table_generation``): at a 1 kHz step a wheel at 3 m/s stays in a 5 cm
+        cell for about 16 steps.
         """
         grid = self._grid
         st = self._set
-        key = (self._version, cell_x.tobytes(), cell_y.tobytes(), grid.generation)
+        key = (self._version, cell_x.tobytes(), cell_y.tobytes(), grid.table_generation)
         if key == self._topology_key:
             return self._topology
         u_elem, unique, inverse = grid.stencil_elements(

@@ -35,6 +35,7 @@ import errno
 import json
 import os
 from pathlib import Path
+import sys
 import threading
 import time
 from typing import Any
@@ -49,6 +50,8 @@ __all__ = ['grid_signature', 'TileStore', 'TileStoreError', 'FORMAT_VERSION']
 FORMAT_VERSION = 1
 MANIFEST = 'manifest.json'
 MAGIC = b'TSOILTILE1\n'
+#: The GIL switch interval once a writer thread has started, at most [s].
+GIL_SWITCH_INTERVAL_S = 0.0005
 _FULL = (errno.ENOSPC, getattr(errno, 'EDQUOT', errno.ENOSPC))
 _DENIED = (errno.EACCES, errno.EPERM, errno.EROFS)
 
@@ -212,6 +215,10 @@ class TileStore:
         except OSError as err:
             raise _write_error(err, self.directory) from err
         self._thread = threading.Thread(target=self._work, name='tile-store', daemon=True)
+        # The writer's Python between its compressions and writes holds the GIL; with the
+        # default 5 ms switch interval a step waiting for it then stalled 5-7 ms, 1 a km
+        # (benchmarks/long_drive.py). 0.5 ms: none over 5 ms in 3 runs (docs/memory.md).
+        sys.setswitchinterval(min(sys.getswitchinterval(), GIL_SWITCH_INTERVAL_S))
         self._thread.start()
         # A process that ends without closing the store (an error) still removes its files.
         atexit.register(self.close)

@@ -57,6 +57,7 @@ from terrain_soil.core.model import TerrainModel
 from terrain_soil.core.params import NODE_NAME, ParamError, TerrainParams, validate
 from terrain_soil.core.soil_codes import split_code_changes
 from terrain_soil.core.soil_state import read_soil_state, SoilStateError, write_soil_state
+from terrain_soil.core.warm_up import freeze_start_up_objects
 from terrain_soil.ros.diagnostics import (
     clock_note,
     diagnostic_array,
@@ -674,6 +675,8 @@ def main(args: list[str] | None = None) -> int:
         rclpy.try_shutdown()
         return 0
     executor = make_executor(node)
+    # Later full collections walk only what the run makes, not rclpy's and numba's objects.
+    freeze_start_up_objects()
     try:
         executor.add_node(node)
         spin(node, executor)
