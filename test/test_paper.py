@@ -449,6 +449,36 @@ def test_main_writes_every_file(tmp_path, capsys):
     assert sum('wrote fig' in line for line in printed) == len(FIGURE_FILES)
 
 
+def test_an_interrupted_write_leaves_the_earlier_files_whole(results, tmp_path, monkeypatch):
+    """A figure or the table that fails half-way leaves the file of an earlier run as it was."""
+    from terrain_soil.paper import figures, table
+
+    first = FIGURE_FILES[0]
+    (tmp_path / first).write_bytes(b'earlier figure')
+    (tmp_path / RESULTS_FILE).write_text('earlier table')
+
+    def half_then_fail(path):
+        path.write_bytes(b'half a figure')
+        raise OSError(28, 'No space left on device')
+
+    monkeypatch.setattr(figures, 'figure_drawers', lambda _results: {first: half_then_fail})
+    with pytest.raises(OSError):
+        figures.write_figures(results, tmp_path)
+
+    def half_csv(path, _rows):
+        path.write_text('half a table')
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(table, 'write_csv', half_csv)
+    with pytest.raises(KeyboardInterrupt):
+        table.write_table(results.rows, tmp_path)
+    assert (tmp_path / first).read_bytes() == b'earlier figure'
+    assert (tmp_path / RESULTS_FILE).read_text() == 'earlier table'
+    # The markdown table was whole, so it was renamed into place; no temporary file is left.
+    assert (tmp_path / TABLE_FILE).read_text().startswith('| quantity |')
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted([first, RESULTS_FILE, TABLE_FILE])
+
+
 @pytest.mark.parametrize(
     'text',
     ['vehicle: [unclosed\n', 'soil:\n  no_such_parameter: 1.0\n', 'soil:\n  cohesion_kpa: -5.0\n'],

@@ -27,6 +27,7 @@ from terrain_soil.paper.calibration import (
 )
 from terrain_soil.paper.figures import write_figures
 from terrain_soil.paper.table import PaperResults, RESULTS_FILE, run_paper, TABLE_FILE, write_table
+from terrain_soil.report.outputs import replace_atomically
 from terrain_soil.sweep.errors import EXIT_INTERRUPTED, INSTALL_HINT, SweepError
 
 __all__ = ['build_parser', 'main', 'write_outputs']
@@ -145,7 +146,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         args.out_dir.mkdir(parents=True, exist_ok=True)
         if args.calibrate:
             candidates = calibrate(params, **where)
-            write_calibration(args.out_dir / CALIBRATION_FILE, candidates)
+            replace_atomically(
+                args.out_dir / CALIBRATION_FILE, lambda path: write_calibration(path, candidates)
+            )
             for rank, cand in enumerate(candidates[:10], start=1):
                 print(f'{rank:2d}. {describe_candidate(cand)}')
             best = candidates[0].as_params()

@@ -27,6 +27,7 @@ from terrain_soil.paper.settings import (
 )
 from terrain_soil.paper.stress_profile import SOILFLEX_DEPTHS_M, SOILFLEX_SIGMA_Z_KPA
 from terrain_soil.paper.table import PaperResults
+from terrain_soil.report.outputs import replace_atomically
 
 __all__ = ['FIGURE_FILES', 'figure_drawers', 'write_figures']
 
@@ -248,6 +249,7 @@ def write_figures(
     out = Path(out_dir)
     written = []
     for name, draw in figure_drawers(results).items():
-        written.append(draw(out / name))
+        # Renamed into place once whole: an interrupted run never leaves half a figure.
+        written.append(replace_atomically(out / name, draw))
         progress(f'wrote {name}')
     return written

@@ -41,6 +41,7 @@ from terrain_soil.paper.rows import (
 from terrain_soil.paper.settings import ELEMENT_SPEED_M_S
 from terrain_soil.paper.stress_profile import stress_profiles, StressProfile
 from terrain_soil.paper.sweeps import Execution, run_sweeps
+from terrain_soil.report.outputs import replace_atomically
 
 __all__ = [
     'PaperResults',
@@ -260,7 +261,9 @@ def write_table(rows: Sequence[TableRow], out_dir: str | Path) -> list[Path]:
 
     """
     out = Path(out_dir)
-    table = out / TABLE_FILE
-    table.write_text(markdown_table(rows))
-    write_csv(out / RESULTS_FILE, rows)
-    return [table, out / RESULTS_FILE]
+    # Each renamed into place once whole, so an older table is never left half overwritten.
+    text = markdown_table(rows)
+    return [
+        replace_atomically(out / TABLE_FILE, lambda path: path.write_text(text)),
+        replace_atomically(out / RESULTS_FILE, lambda path: write_csv(path, rows)),
+    ]
