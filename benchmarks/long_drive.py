@@ -11,7 +11,8 @@ the step's median / p99 / max wall time and its CPU time (``time.thread_time``) 
 the last segment, and with spilling the CPU time of the residency's ``maintain``
 calls inside the steps (and how many took over 0.3 ms); at the end the outbound
 and return compaction energy per metre and mean compaction power (the return leg
-sees the outbound ruts, so its figures are lower).
+sees the outbound ruts, so its figures are lower), and the step times of the whole
+drive: median, p99, their ratio, the steps over 5 ms, the first step and the slowest.
 
 The model spills as the package does (``grid.resident_radius_m``, default 100 m, and
 ``grid.spill_dir``): tiles farther than the radius from every wheel go to a
