@@ -40,6 +40,15 @@ def _thp_mode() -> str:
     return text.split('[')[1].split(']')[0] if '[' in text else ''
 
 
+def _numpy_advises() -> bool:
+    """Return whether numpy advises huge pages (off with NUMPY_MADVISE_HUGEPAGE=0)."""
+    try:
+        from numpy._core.multiarray import _get_madvise_hugepage
+    except ImportError:
+        return False
+    return bool(_get_madvise_hugepage())
+
+
 def test_lazy_zeros_is_a_zeroed_writable_array_of_the_shape_and_type():
     a = lazy_zeros((3, 5, 4))
     assert a.shape == (3, 5, 4) and a.dtype == np.float64 and a.flags.c_contiguous
@@ -61,8 +70,8 @@ def test_the_pool_is_mapped_without_huge_page_advice_where_numpy_would_advise_it
     grid = TerrainModel({'grid.resolution_m': 0.05}).grid
     grid.state[0, 0, 0] = 1.0
     assert _hugepage_advised(grid.state) is False
-    if _thp_mode() in ('always', 'madvise'):  # the check sees the advice numpy gives
-        assert _hugepage_advised(plain) is True
+    if _thp_mode() in ('always', 'madvise') and _numpy_advises():
+        assert _hugepage_advised(plain) is True  # the check sees the advice numpy gives
 
 
 def test_a_grid_pool_survives_growth_with_its_values():
