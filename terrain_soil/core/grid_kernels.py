@@ -21,13 +21,27 @@ import numba
 import numpy as np
 
 __all__ = [
-    'NO_CODES', 'column_densities', 'gather_relaxed', 'hash_insert', 'merge_elements',
-    'relax_flat', 'relax_rows', 'scatter_rows', 'stencil_elements',
+    'NO_CODES', 'column_densities', 'gather_relaxed', 'hash_insert', 'hash_table',
+    'merge_elements', 'relax_flat', 'relax_rows', 'scatter_rows', 'stencil_elements',
 ]
 
 #: The ``codes`` of a grid without a terrain-code map: one time constant for all.
 NO_CODES = np.zeros((0, 1), dtype=np.uint8)
 NO_CODES.flags.writeable = False
+
+
+@numba.njit(cache=True, nogil=True, inline='always')
+def hash_table(n):  # pragma: no cover - compiled
+    """
+    Return ``(bits, slots, slot_mask)``: an empty open-addressing set for ``n`` entries.
+
+    ``slots`` holds -1 in each of its ``2**bits`` places, the least power of two that is
+    at least twice ``n``, so that probes stay short; :func:`hash_insert` fills it.
+    """
+    bits = 1
+    while (1 << bits) < 2 * n:
+        bits += 1
+    return bits, np.full(1 << bits, -1, dtype=np.int64), (1 << bits) - 1
 
 
 @numba.njit(cache=True, nogil=True, inline='always')
@@ -90,11 +104,7 @@ def stencil_elements(
     """
     mask = (1 << shift) - 1
     n_entries = dx.size
-    bits = 1
-    while (1 << bits) < 2 * n_entries:
-        bits += 1
-    slots = np.full(1 << bits, -1, dtype=np.int64)
-    slot_mask = (1 << bits) - 1
+    bits, slots, slot_mask = hash_table(n_entries)
     count = 0
     p = 0
     rows, width = dx.shape
@@ -253,11 +263,7 @@ def merge_elements(elements, unique_elem, first, inverse):  # pragma: no cover -
     sort, by the open-addressing hash of :func:`stencil_elements`.
     """
     n = elements.shape[0]
-    bits = 1
-    while (1 << bits) < 2 * n:
-        bits += 1
-    slots = np.full(1 << bits, -1, dtype=np.int64)
-    slot_mask = (1 << bits) - 1
+    bits, slots, slot_mask = hash_table(n)
     count = 0
     for p in range(n):
         count = hash_insert(

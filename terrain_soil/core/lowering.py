@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numba
 import numpy as np
-from terrain_soil.core.grid_kernels import hash_insert
+from terrain_soil.core.grid_kernels import hash_insert, hash_table
 
 __all__ = ['block_lowering', 'lowering_blocks', 'surface_lowering']
 
@@ -32,11 +32,7 @@ def lowering_blocks(u_elem, layer_level, shift, element_layer, element_column): 
     """
     per_tile = element_layer.shape[0]
     n = u_elem.shape[0]
-    bits = 1
-    while (1 << bits) < 2 * n:
-        bits += 1
-    slot_mask = (1 << bits) - 1
-    slots = np.full(1 << bits, -1, dtype=np.int64)
+    bits, slots, slot_mask = hash_table(n)
     key_of = np.empty(n, dtype=np.int64)
     first = np.empty(n, dtype=np.int64)
     block_of = np.empty(n, dtype=np.int64)
