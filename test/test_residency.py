@@ -229,13 +229,19 @@ def test_spilled_tiles_come_back_bit_exact(store):
     assert grid.fresh == []  # nothing was made anew over a spilled tile
 
 
-def test_the_step_finds_a_spilled_tile_through_the_hook(store):
+def spilled_far_tile(store):
+    """Spill the far tiles of a line of 40, (30, 0) among them; (grid, residency, originals)."""
     grid, originals = line_grid(40)
     residency = Residency(
         grid, store, 20.0, tiles_per_call=50, allocate_per_call=0, work_per_call=99
     )
     settle(residency, (0.0, 0.8), calls=3)
     assert (30, 0) in store
+    return grid, residency, originals
+
+
+def test_the_step_finds_a_spilled_tile_through_the_hook(store):
+    grid, residency, originals = spilled_far_tile(store)
     grid.tile_slot(30, 0)  # what a step does; prefetch has not brought it back
     assert_same(grid.tiles[(30, 0)], originals[(30, 0)])
     assert (30, 0) not in store and grid.fresh == []
@@ -394,12 +400,7 @@ def test_a_drive_with_spilling_is_bit_identical_to_one_without(tmp_path):
 
 
 def test_without_the_hook_the_stored_tile_wins_over_one_made_anew(store):
-    grid, originals = line_grid(40)
-    residency = Residency(
-        grid, store, 20.0, tiles_per_call=50, allocate_per_call=0, work_per_call=99
-    )
-    settle(residency, (0.0, 0.8), calls=3)
-    assert (30, 0) in store
+    grid, residency, originals = spilled_far_tile(store)
     grid.on_missing_tile = None  # a grid that does not ask
     grid.tile_slot(30, 0)
     assert grid.fresh == [(30, 0)]
