@@ -21,26 +21,32 @@ The model spills as the package does (``grid.resident_radius_m``, default 100 m,
 step times include it); ``--resident-radius-m 0`` keeps every tile in memory. With
 ``--attribute`` every step also records what it did besides the physics (new tiles,
 a rebuilt tile table, a pool growth, page faults, garbage collections) and the end
-prints which of these the slowest steps did.
+prints which of these the slowest steps did. With ``--stacks`` a thread samples the
+stepping thread's Python stack every 0.3 ms while a step runs over 2.5 ms, and the end
+prints, for each step over 4 ms, its most frequent stacks (a frame of the model that
+calls a compiled kernel is the innermost one while the kernel runs).
 
 With ``--tile-costs`` it only prints the CPU time of the grid's tile operations
 and of a step right after a tile was released.
 
 Run: ``python benchmarks/long_drive.py [--km 1] [--speed-m-s 3] [--rate-hz 500]
-[--resident-radius-m 100] [--spill-dir DIR] [--attribute] [--tile-costs]``.
+[--resident-radius-m 100] [--spill-dir DIR] [--attribute] [--stacks] [--tile-costs]``.
 Prints figures only: it asserts no timing.
 """
 
 from __future__ import annotations
 
 import argparse
+import collections
 import gc
 import math
 import os
 from pathlib import Path
 import resource
 import sys
+import threading
 import time
+import traceback
 
 import numpy as np
 from terrain_soil.core.model import TerrainModel
@@ -94,6 +100,7 @@ class Drive:
         self.slow: list[tuple[float, ...]] = []
         self.all_steps: list[np.ndarray] = []
         self.gc = GcWatch()
+        self.sampler = StackSampler() if args.stacks else None
         self.next_report_m = args.report_every_m
         # CPU time of each step and of each maintain call inside it (thread_time) [s].
         self.step_cpu_s: list[float] = []
@@ -129,9 +136,13 @@ class Drive:
                 table0, gc0 = getattr(grid, '_table_key', None), self.gc.count
                 flt0 = resource.getrusage(resource.RUSAGE_THREAD).ru_minflt
                 cpu0 = time.thread_time()
+            if self.sampler is not None:
+                self.sampler.begin()
             start, cpu_start = time.perf_counter(), time.thread_time()
             result = model.step(dt, wheels)
             step_s = time.perf_counter() - start
+            if self.sampler is not None:
+                self.sampler.end(step_s)
             self.step_cpu_s.append(time.thread_time() - cpu_start)
             if args.attribute:
                 cpu_s = time.thread_time() - cpu0
@@ -242,6 +253,58 @@ class Drive:
         )
 
 
+class StackSampler:
+    """Samples the stack of the thread that steps while a step runs long (``--stacks``)."""
+
+    #: A step is sampled once it has run this long [s].
+    SAMPLE_AFTER_S = 0.0025
+    #: Steps at least this long are printed [s].
+    PRINT_OVER_S = 0.004
+    INTERVAL_S = 0.0003
+
+    def __init__(self) -> None:
+        self._thread_id = threading.get_ident()
+        self._started_s: float | None = None
+        self._step = 0
+        self._stacks: dict[int, list[str]] = collections.defaultdict(list)
+        self.slow: list[tuple[int, float]] = []
+        threading.Thread(target=self._run, name='stack-sampler', daemon=True).start()
+
+    def begin(self) -> None:
+        """Mark the start of a step."""
+        self._step += 1
+        self._started_s = time.perf_counter()
+
+    def end(self, step_s: float) -> None:
+        """Mark the end of a step of ``step_s`` seconds."""
+        self._started_s = None
+        if step_s >= self.PRINT_OVER_S:
+            self.slow.append((self._step, step_s))
+        else:
+            self._stacks.pop(self._step, None)
+
+    def _run(self) -> None:
+        while True:
+            time.sleep(self.INTERVAL_S)
+            started_s, step = self._started_s, self._step
+            if started_s is None or time.perf_counter() - started_s < self.SAMPLE_AFTER_S:
+                continue
+            frame = sys._current_frames().get(self._thread_id)
+            if frame is not None:
+                stack = traceback.extract_stack(frame)[-6:]
+                self._stacks[step].append(' > '.join(f'{f.name}:{f.lineno}' for f in stack))
+
+    def report(self) -> None:
+        """Print the most frequent stacks of each step over 4 ms."""
+        print(f'\nStacks of the {len(self.slow)} steps over 4 ms (samples every 0.3 ms after '
+              '2.5 ms; innermost frame last)')
+        for step, step_s in self.slow:
+            samples = self._stacks.get(step, [])
+            print(f'step {step}: {step_s * 1e3:.1f} ms, {len(samples)} samples')
+            for stack, n in collections.Counter(samples).most_common(3):
+                print(f'  {n} x {stack}')
+
+
 def require_tile_api(grid, option: str) -> None:
     """Exit with status 2 and one line when the grid lacks the tile API ``option`` needs."""
     missing = [name for name in TILE_API if not hasattr(grid, name)]
@@ -339,6 +402,10 @@ def main(argv: list[str] | None = None) -> int:
         help='record what each step did (tiles, table, faults, gc) and print it at the end',
     )
     parser.add_argument(
+        '--stacks', action='store_true',
+        help='sample the stack of steps over 2.5 ms and print those of the steps over 4 ms',
+    )
+    parser.add_argument(
         '--tile-costs', action='store_true',
         help='only print the CPU cost of tile operations (needs the tile API; no spilling)',
     )
@@ -391,6 +458,8 @@ def main(argv: list[str] | None = None) -> int:
     model.close()
     if args.attribute:
         drive.attribution()
+    if drive.sampler is not None:
+        drive.sampler.report()
     return 0
 
 

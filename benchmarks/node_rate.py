@@ -6,7 +6,9 @@ and, from this process, feeds it the Stryker on a 30 m circle at 3 m/s and
 listens to its all-wheel snapshot. For every run it prints: the achieved rate
 (node side, from its diagnostics, and as received here), the p50 and p99 tick
 period and the p99 period error (node side: the model-time increments of the
-snapshots, which are the node clock's tick intervals), the input-to-output
+snapshots, which are the node clock's tick intervals; without model steps, as
+received here), the node's own p99 period error (from its diagnostics: the node
+clock between ticks against the period, the worst of its 1 s windows), the input-to-output
 latency (from publishing a JointState whose spin rates step to the first
 snapshot received whose slip shows it: transport in, wait for the tick, model
 step, publishing, transport out), the node's CPU use in % of one core (from
@@ -88,6 +90,7 @@ class Run:
     period_p50_ms: float = float('nan')
     period_p99_ms: float = float('nan')
     period_error_p99_ms: float = float('nan')
+    node_period_error_p99_ms: float = float('nan')
     latency_p50_ms: float = float('nan')
     latency_p99_ms: float = float('nan')
     cpu_pct: float = float('nan')
@@ -283,6 +286,12 @@ def run_one(
             result.step_ms = float(np.mean(steps)) if steps else 0.0
             result.work_ms = float(np.mean([float(d['tick_work_mean_ms']) for d in diags]))
             result.overruns = sum(int(d['overruns']) for d in diags)
+            # Node side, from its own clock: the worst of its 1 s windows (older nodes: none).
+            node_errors = [
+                float(d['period_error_p99_ms']) for d in diags if 'period_error_p99_ms' in d
+            ]
+            if node_errors:
+                result.node_period_error_p99_ms = max(node_errors)
             # What called the ticks: the node's loop thread, or its timer (older nodes).
             result.ticked_by = diags[-1].get('ticked_by', 'timer')
     finally:
@@ -302,8 +311,8 @@ def table(runs: Sequence[Run]) -> str:
     """Format the runs as a markdown table."""
     head = (
         '| config | target Hz | node Hz | received Hz | p50 period ms | p99 period ms | '
-        'p99 period error ms | latency p50 ms | latency p99 ms | CPU % core | step ms | '
-        'tick work ms | overruns |'
+        'p99 period error ms | node p99 period error ms | latency p50 ms | latency p99 ms | '
+        'CPU % core | step ms | tick work ms | overruns |'
     )
     lines = [head, '|' + '---|' * (head.count('|') - 1)]
 
@@ -314,7 +323,8 @@ def table(runs: Sequence[Run]) -> str:
         lines.append(
             f'| {r.config} | {r.rate_hz:g} | {f(r.node_rate_hz, 1)} | '
             f'{f(r.received_rate_hz, 1)} | {f(r.period_p50_ms)} | {f(r.period_p99_ms)} | '
-            f'{f(r.period_error_p99_ms)} | {f(r.latency_p50_ms)} | {f(r.latency_p99_ms)} | '
+            f'{f(r.period_error_p99_ms)} | {f(r.node_period_error_p99_ms)} | '
+            f'{f(r.latency_p50_ms)} | {f(r.latency_p99_ms)} | '
             f'{f(r.cpu_pct, 0)} | {f(r.step_ms)} | {f(r.work_ms)} | {r.overruns} |'
         )
     return '\n'.join(lines)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from contextlib import contextmanager
+import math
 import os
 import signal
 import threading
@@ -223,7 +224,10 @@ def test_the_loop_thread_ticks_the_node_and_the_timer_is_idle() -> None:
         assert h.node.model.time_s > 0.0
         count = len(h.out.diagnostics)
         spin_until(h.executor, lambda: len(h.out.diagnostics) > count, WAIT_S, 'diagnostics')
-        assert h.out.diagnostic('loop')[2]['ticked_by'] == 'loop thread'
+        values = h.out.diagnostic('loop')[2]
+        assert values['ticked_by'] == 'loop thread'
+        # The node's own period error of the window (its computation: test_node_faults).
+        assert 0.0 <= float(values['period_error_p99_ms']) < math.inf
 
 
 def test_a_rate_change_moves_the_thread_and_keeps_the_timer_idle() -> None:

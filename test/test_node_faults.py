@@ -14,11 +14,13 @@ from contextlib import contextmanager
 import os
 import threading
 import time
+from types import SimpleNamespace
 from typing import Any
 
 from builtin_interfaces.msg import Time
 import node_harness
 from node_harness import Harness, running
+import numpy as np
 import pytest
 from rcl_interfaces.srv import GetParameters, SetParameters
 import rclpy
@@ -35,6 +37,7 @@ from ros_test_utils import (
     trigger,
 )
 from rosgraph_msgs.msg import Clock
+from terrain_soil.bridge.lanes import TickStatus
 from terrain_soil.core.params import TerrainParams
 from terrain_soil.ros import node as node_module
 from terrain_soil.ros.diagnostics import clock_note, LoopStats, time_base_note
@@ -201,6 +204,22 @@ def test_loop_stats_count_callback_errors_per_window() -> None:
     assert window['callback_errors'] == 1 and stats.callback_errors == 1
     assert stats.take_window(2.0)['callback_errors'] == 0
     assert stats.last_callback_error == '/odom: IndexError: out of bounds'
+
+
+def test_loop_stats_give_the_period_error_of_each_window() -> None:
+    stats = LoopStats(0.001)
+    time_s = 0.0
+    # 100 ticks 1 ms apart, but one 1.6 ms and one 3 ms after the one before.
+    for dt_s in [0.001] * 49 + [0.0016] + [0.001] * 49 + [0.003]:
+        time_s += dt_s
+        tick = SimpleNamespace(status=TickStatus.STALE, time_s=time_s, dt_s=dt_s, error=None)
+        stats.record(tick, 1e-4, None)
+    window = stats.take_window(time_s)
+    errors_s = np.array([0.0] * 98 + [0.0006, 0.002])
+    assert window['period_error_p99_s'] == pytest.approx(np.percentile(errors_s, 99))
+    assert 0.0006 < window['period_error_p99_s'] < 0.002
+    # A new window starts empty.
+    assert stats.take_window(time_s + 1.0)['period_error_p99_s'] == 0.0
 
 
 # --- sim time against wall time ---------------------------------------------------------------

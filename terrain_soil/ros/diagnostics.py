@@ -19,6 +19,7 @@ import math
 import threading
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+import numpy as np
 from std_msgs.msg import Header
 from terrain_soil.bridge.inputs import InputTracker
 from terrain_soil.bridge.loop import Tick, TickStatus
@@ -77,6 +78,8 @@ class LoopStats:
     last_callback_error: str = ''
     last_tick_s: float | None = None
     _window: dict[str, float] = field(default_factory=dict)
+    # Node clock between the ticks of the window, for its period error [s].
+    _window_dt_s: list[float] = field(default_factory=list, repr=False, compare=False)
     # The loop records, the diagnostics take the window and other callbacks count errors,
     # each on a thread of its own.
     _lock: threading.Lock = field(default_factory=threading.Lock, repr=False, compare=False)
@@ -130,6 +133,7 @@ class LoopStats:
             self.clock_resets += 1
             self.last_tick_s = tick.time_s
             self._window = self._empty_window(tick.time_s)
+            self._window_dt_s = []
             return
         if math.isnan(self._window['start_s']):
             self._window['start_s'] = tick.time_s - tick.dt_s
@@ -142,6 +146,7 @@ class LoopStats:
         self.ticks += 1
         w['ticks'] += 1
         w['dt_sum_s'] += tick.dt_s
+        self._window_dt_s.append(tick.dt_s)
         w['work_sum_s'] += work_s
         w['work_max_s'] = max(w['work_max_s'], work_s)
         if work_s > self.period_s:
@@ -169,11 +174,14 @@ class LoopStats:
             ``achieved_rate_hz`` (ticks per second of node clock), ``step_mean_s``,
             ``step_max_s``, ``work_mean_s``, ``work_max_s``, ``overruns``,
             ``model_errors``, ``stale_ticks``, ``ticks``, ``tick_dt_mean_s`` (node
-            clock between ticks, 0 without ticks), ``callback_errors``.
+            clock between ticks, 0 without ticks), ``period_error_p99_s`` (99th
+            percentile of the difference between the node clock between ticks and
+            the period, 0 without ticks), ``callback_errors``.
 
         """
         with self._lock:
             w, self._window = self._window, self._empty_window(now_s)
+            dt_s, self._window_dt_s = self._window_dt_s, []
         span_s = now_s - w['start_s']
         ticks = w['ticks']
         return {
@@ -187,8 +195,21 @@ class LoopStats:
             'model_errors': w['model_errors'],
             'stale_ticks': w['stale_ticks'],
             'tick_dt_mean_s': w['dt_sum_s'] / ticks if ticks else 0.0,
+            'period_error_p99_s': period_error_p99_s(dt_s, self.period_s),
             'callback_errors': w['callback_errors'],
         }
+
+
+def period_error_p99_s(dt_s: list[float], period_s: float) -> float:
+    """
+    Return the 99th percentile of ``|dt - period|`` over the ticks' intervals ``dt_s``.
+
+    The node clock's interval before each tick against the target period, as a
+    simulator sees the loop's regularity; 0 without ticks [s].
+    """
+    if not dt_s:
+        return 0.0
+    return float(np.percentile(np.abs(np.asarray(dt_s) - period_s), 99))
 
 
 # --- what limits the loop ---------------------------------------------------------------
@@ -403,6 +424,7 @@ def diagnostic_statuses(
         'node_clock_resets_total': str(loop.clock_resets),
         'ticks_total': str(loop.ticks),
         'tick_dt_mean_ms': f'{window["tick_dt_mean_s"] * ms:.3f}',
+        'period_error_p99_ms': f'{window["period_error_p99_s"] * ms:.3f}',
         'callback_errors': str(int(window['callback_errors'])),
         'callback_errors_total': str(loop.callback_errors),
         'last_callback_error': loop.last_callback_error,
