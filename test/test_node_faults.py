@@ -39,6 +39,7 @@ from ros_test_utils import (
 from rosgraph_msgs.msg import Clock
 from terrain_soil.bridge.lanes import TickStatus
 from terrain_soil.core.params import TerrainParams
+from terrain_soil.ros import diagnostics as diagnostics_module
 from terrain_soil.ros import node as node_module
 from terrain_soil.ros.diagnostics import clock_note, LoopStats, time_base_note
 
@@ -220,6 +221,21 @@ def test_loop_stats_give_the_period_error_of_each_window() -> None:
     assert 0.0006 < window['period_error_p99_s'] < 0.002
     # A new window starts empty.
     assert stats.take_window(time_s + 1.0)['period_error_p99_s'] == 0.0
+
+
+def test_loop_stats_keep_a_bounded_number_of_tick_intervals(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    monkeypatch.setattr(diagnostics_module, '_MAX_WINDOW_INTERVALS', 10)
+    stats = LoopStats(0.001)
+    # A window that nobody takes: the first 10 intervals are kept, no more.
+    for k in range(50):
+        dt_s = 0.001 if k < 10 else 0.5
+        stats.record(SimpleNamespace(status=TickStatus.STALE, time_s=k * 1e-3, dt_s=dt_s,
+                                     error=None), 1e-4, None)
+    window = stats.take_window(1.0)
+    assert window['ticks'] == 50
+    assert window['period_error_p99_s'] == pytest.approx(0.0, abs=1e-12)
 
 
 # --- sim time against wall time ---------------------------------------------------------------

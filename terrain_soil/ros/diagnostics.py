@@ -41,6 +41,9 @@ __all__ = [
 
 # A tick that comes this many periods after the previous one is counted as late.
 _LATE_FACTOR = 1.5
+# Tick intervals kept per window for its period error, at most (100 s at 1 kHz, should the
+# diagnostics not take the window for that long) [-].
+_MAX_WINDOW_INTERVALS = 100_000
 #: Stamps from this on are wall time (seconds since 1970, after 2001-09-09); below, sim time [s].
 WALL_TIME_MIN_S = 1e9
 #: Under sim time, a node clock that has not moved for this long (steady time) has stopped [s].
@@ -146,7 +149,8 @@ class LoopStats:
         self.ticks += 1
         w['ticks'] += 1
         w['dt_sum_s'] += tick.dt_s
-        self._window_dt_s.append(tick.dt_s)
+        if len(self._window_dt_s) < _MAX_WINDOW_INTERVALS:
+            self._window_dt_s.append(tick.dt_s)
         w['work_sum_s'] += work_s
         w['work_max_s'] = max(w['work_max_s'], work_s)
         if work_s > self.period_s:
