@@ -18,6 +18,7 @@ from terrain_soil.core import tile_store
 from terrain_soil.core.model import TerrainModel
 from terrain_soil.core.params import ParamError, TerrainParams
 from terrain_soil.core.vehicle import wheel_states_from_vehicle
+from terrain_soil.report.outputs import final_rut_columns
 
 SPEED_M_S = 10.0
 DT_S = 0.01
@@ -80,6 +81,29 @@ def test_out_and_back_with_spilled_tiles_is_byte_identical_and_holds_fewer(
     # allocated ahead, 3 s of driving.)
     assert tiles_spilled < 0.6 * tiles_kept
     assert spilled.spill_note is None
+
+
+def _sorted_columns(columns: dict) -> np.ndarray:
+    table = np.column_stack([columns['x_m'], columns['y_m'], columns['rut_depth_m']])
+    return table[np.lexsort((table[:, 1], table[:, 0]))]
+
+
+def test_the_rut_map_draws_the_spilled_tiles_too(tmp_path: Path) -> None:
+    kept, spilled = _model(tmp_path, 0.0), _model(tmp_path, 15.0)
+    for model in (kept, spilled):
+        _leg(model, back=False, leg_m=150.0)
+        model.step(0.5, _states(model, 150.0, back=False))  # a last step, then rest
+    assert spilled.grid.residency.counts['spilled'] > 0
+    resident_before = spilled.grid.allocated_keys()
+    spilled_before = sorted(spilled.grid.residency.store.keys())
+    drawn = _sorted_columns(final_rut_columns(spilled))
+    # Every rutted column of the drive, bit for bit those of a model that spilled nothing.
+    assert np.array_equal(drawn, _sorted_columns(final_rut_columns(kept)))
+    assert drawn[:, 0].min() < 10.0 and drawn[:, 0].max() > 140.0
+    # Read from a scratch grid: the model's tiles stay where they were.
+    assert spilled.grid.allocated_keys() == resident_before
+    assert sorted(spilled.grid.residency.store.keys()) == spilled_before
+    spilled.close()
 
 
 def test_a_save_holds_the_spilled_tiles(tmp_path: Path) -> None:

@@ -56,6 +56,24 @@ def test_export_release_restore_is_bit_exact_and_reuses_the_slot(tmp_path):
     assert grid.allocated_keys() == keys
 
 
+def test_an_empty_like_grid_reads_exported_tiles_as_the_grid_does(tmp_path):
+    model = TerrainModel({'soil.map_file': two_code_map(tmp_path), 'grid.resident_radius_m': 0.0})
+    drive(model, 120)
+    grid = model.grid
+    scratch = grid.empty_like()
+    assert scratch.n_tiles == 0 and scratch.residency is None
+    assert np.array_equal(scratch.layer_level, grid.layer_level)
+    for key in grid.allocated_keys():
+        scratch.restore_tile(key, grid.export_tile(key))
+    relaxed = {'now_s': model.time_s + 5.0, 'time_constant_s': model.relaxation_time_s}
+    ours, theirs = grid.columns(**relaxed), scratch.columns(**relaxed)
+    # The same slots in the same order, so the same columns bit for bit (two soils' densities).
+    assert scratch.allocated_keys() == grid.allocated_keys()
+    for name in ours:
+        assert ours[name].tobytes() == theirs[name].tobytes(), name
+    assert (ours['rut_depth_m'] > 0.0).any()
+
+
 def test_a_new_tile_takes_a_freed_slot_and_is_undisturbed():
     model = stryker()
     drive(model, 60)

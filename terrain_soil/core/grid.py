@@ -107,6 +107,7 @@ class SoilGrid(TilePool):
     ) -> None:
         self.soil_codes = soil_codes
         self.resolution_m = float(resolution_m)
+        self.coarsen_depth_ratio = float(coarsen_depth_ratio)
         self.tile_cells = int(tile_cells)
         bottoms = np.asarray(layer_bottoms_m, dtype=float)
         tops = np.concatenate(([0.0], bottoms[:-1]))
@@ -140,6 +141,23 @@ class SoilGrid(TilePool):
         self._reserve_tiles = max(16, (1 << 30) // (self.elements_per_tile * 32))
         self._forget_tiles()
         self._allocate(self._reserve_tiles)
+
+    def empty_like(self) -> SoilGrid:
+        """
+        Return a new grid of the same resolution, tiles, layers and soils, with no tile.
+
+        It spills nothing (no residency), whatever this grid does: a scratch grid to read
+        tiles exported from this one (:meth:`restore_tile`, :meth:`columns`).
+        """
+        return SoilGrid(
+            self.resolution_m,
+            self.tile_cells,
+            self.layer_bottoms_m,
+            self.initial_density_kg_m3,
+            self.initial_max_stress_pa,
+            self.coarsen_depth_ratio,
+            self.soil_codes,
+        )
 
     def _level(self, depth_m: float, ratio: float) -> int:
         """Coarsening level of a layer: cells of at most ``ratio`` x depth, tiles stay whole."""

@@ -571,6 +571,19 @@ class Residency:
         resident = set(map(tuple, self.grid.allocated_keys()))
         for key in sorted(resident):
             yield key, self.grid.export_tile(key)
+        yield from self.spilled_tiles(resident)
+
+    def spilled_tiles(
+        self, resident: set[Key] | None = None
+    ) -> Iterator[tuple[Key, dict[str, NDArray]]]:
+        """
+        Yield the spilled tiles only: (key, arrays), read one at a time, the grid unchanged.
+
+        Copies, with the rests they missed, as :meth:`all_tiles` yields them; ``resident``
+        is the set of the grid's allocated keys when the caller has it already.
+        """
+        if resident is None:
+            resident = set(map(tuple, self.grid.allocated_keys()))
         for key in sorted(self.store.keys()):
             if key not in resident:
                 arrays = {k: np.array(a, copy=True) for k, a in self.store.get(key).items()}

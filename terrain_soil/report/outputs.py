@@ -68,21 +68,37 @@ def final_rut_columns(model: TerrainModel) -> dict[str, NDArray]:
 
     Only the columns the rut map draws (rut depth of at least 0.1 mm) and only their
     ``x_m``, ``y_m`` and ``rut_depth_m`` are kept; the grid is read a few tiles at a
-    time, so that reading it costs little beyond what is returned.
+    time, so that reading it costs little beyond what is returned. The tiles a long
+    drive spilled to disk (``grid.resident_radius_m``) are read back a few at a time
+    into a scratch grid, so the whole drive is drawn and the model's grid is unchanged.
     """
     grid = model.grid
     parts: dict[str, list[NDArray]] = {'x_m': [], 'y_m': [], 'rut_depth_m': []}
-    # The tiles in memory (those spilled to disk on a long drive are not drawn).
-    slots = grid.resident_slots()
-    for first in range(0, len(slots), _RUT_TILES_PER_READ):
-        columns = grid.columns(
-            tiles=slots[first:first + _RUT_TILES_PER_READ],
-            now_s=model.time_s,
-            time_constant_s=model.relaxation_time_s,
+
+    def read(source: Any, slots: NDArray) -> None:
+        columns = source.columns(
+            tiles=slots, now_s=model.time_s, time_constant_s=model.relaxation_time_s
         )
         rutted = columns['rut_depth_m'] >= RUT_MAP_MIN_DEPTH_M
         for name, values in parts.items():
             values.append(columns[name][rutted])
+
+    slots = grid.resident_slots()
+    for first in range(0, len(slots), _RUT_TILES_PER_READ):
+        read(grid, slots[first:first + _RUT_TILES_PER_READ])
+    residency = getattr(grid, 'residency', None)
+    if residency is not None:
+        scratch, batch = grid.empty_like(), []
+        for key, arrays in residency.spilled_tiles():
+            scratch.restore_tile(key, arrays)
+            batch.append(key)
+            if len(batch) == _RUT_TILES_PER_READ:
+                read(scratch, scratch.resident_slots())
+                for done in batch:
+                    scratch.release_tile(done)
+                batch = []
+        if batch:
+            read(scratch, scratch.resident_slots())
     return {
         name: np.concatenate(values) if values else np.zeros(0) for name, values in parts.items()
     }
