@@ -20,7 +20,12 @@ import pytest
 from terrain_soil.core.results import MECHANISMS, VEHICLE_FIELDS, WHEEL_FIELDS
 from terrain_soil.report.log import field_of, mechanism_energy_j, POWER_FIELDS, ResultLog
 from terrain_soil.report.outputs import write_outputs
-from terrain_soil.report.plots import plot_eval_rut_map, rut_map_image
+from terrain_soil.report.plots import (
+    plot_eval_rut_map,
+    rut_map_image,
+    RUT_MAP_MAX_ASPECT,
+    stretched_axis,
+)
 from terrain_soil.report.summary import summarize
 from terrain_soil.report.wheels_csv import CSV_COLUMNS, write_wheels_csv
 
@@ -333,3 +338,13 @@ def test_small_rut_map_has_one_pixel_per_column() -> None:
     assert_allclose(image.image_mm[cy[keep], cx[keep]], 1e3 * rut)
     assert np.isnan(image.image_mm[~keep]).all()
     assert_allclose(image.extent_m, (11.975, 13.475, -4.025, -3.025))
+
+
+def test_a_long_thin_rut_map_is_stretched_and_says_so() -> None:
+    # A straight 1 km out and back, 6 m wide: the short side is stretched.
+    assert stretched_axis(1006.0, 6.0) == 'y'
+    assert stretched_axis(6.0, 1006.0) == 'x'
+    # The figure-eight, and a map at exactly the bound, stay to scale.
+    assert stretched_axis(40.0, 25.0) is None
+    assert stretched_axis(RUT_MAP_MAX_ASPECT * 10.0, 10.0) is None
+    assert stretched_axis(0.0, 5.0) is None

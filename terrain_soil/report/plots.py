@@ -200,6 +200,7 @@ def plot_paper_bars(
 
 # --- terrain-soil-eval and terrain-soil-demo (terrain_soil.bag.evaluate) -------------------
 __all__ += [
+    'RUT_MAP_MAX_ASPECT',
     'RUT_MAP_MAX_SIDE_PX',
     'RUT_MAP_MIN_DEPTH_M',
     'RutImage',
@@ -208,6 +209,7 @@ __all__ += [
     'plot_eval_rut_map',
     'plot_eval_sinkage',
     'rut_map_image',
+    'stretched_axis',
 ]
 
 _EVAL_FIGSIZE_IN = (7.0, 4.2)
@@ -218,6 +220,8 @@ _EVAL_PNG_METADATA = {'Software': None}
 RUT_MAP_MAX_SIDE_PX = 2000
 #: Shallowest rut the map draws [m].
 RUT_MAP_MIN_DEPTH_M = 1e-4
+#: A rut map longer than this times its width is drawn stretched, not to scale [-].
+RUT_MAP_MAX_ASPECT = 8.0
 
 
 def _eval_figure(title: str) -> tuple[object, object]:
@@ -565,7 +569,28 @@ def plot_eval_rut_map(
         ax.plot(px - ox, py - oy, color='tab:red', lw=0.8, label='vehicle path')
         ax.plot(px[:1] - ox, py[:1] - oy, 'o', color='tab:red', ms=4, label='start')
         ax.legend(fontsize=8, loc='upper right')
-    ax.set_aspect('equal')
     ax.set_xlabel('x [m]' if ox == 0.0 else f'x - {ox:.0f} [m]')
     ax.set_ylabel('y [m]' if oy == 0.0 else f'y - {oy:.0f} [m]')
+    x_lo, x_hi = ax.get_xlim()
+    y_lo, y_hi = ax.get_ylim()
+    short = stretched_axis(abs(x_hi - x_lo), abs(y_hi - y_lo))
+    if short is None:
+        ax.set_aspect('equal')
+    else:
+        # A long straight drive at one scale would be a sliver: stretch the short side.
+        ax.set_aspect('auto')
+        ax.set_title(f'{ax.get_title()}; {short} stretched, not to scale', fontsize=10)
     return _eval_save(fig, path)
+
+
+def stretched_axis(span_x_m: float, span_y_m: float) -> str | None:
+    """
+    Say which axis of a rut map to stretch: 'x' or 'y', or None to draw it to scale.
+
+    A map more than :data:`RUT_MAP_MAX_ASPECT` times as long as it is wide (a long
+    straight drive) would be a sliver at one scale; its short side is stretched.
+    """
+    short, long = sorted((span_x_m, span_y_m))
+    if not short > 0.0 or long <= RUT_MAP_MAX_ASPECT * short:
+        return None
+    return 'y' if span_y_m < span_x_m else 'x'
