@@ -18,7 +18,10 @@ from terrain_soil.core import tile_store
 from terrain_soil.core.model import TerrainModel
 from terrain_soil.core.params import ParamError, TerrainParams
 from terrain_soil.core.vehicle import wheel_states_from_vehicle
-from terrain_soil.report.outputs import final_rut_columns
+from terrain_soil.report import plots
+from terrain_soil.report.log import ResultLog
+from terrain_soil.report.outputs import final_rut_columns, write_outputs
+from terrain_soil.report.summary import summarize
 
 SPEED_M_S = 10.0
 DT_S = 0.01
@@ -104,6 +107,45 @@ def test_the_rut_map_draws_the_spilled_tiles_too(tmp_path: Path) -> None:
     assert spilled.grid.allocated_keys() == resident_before
     assert sorted(spilled.grid.residency.store.keys()) == spilled_before
     spilled.close()
+
+
+def test_a_spilled_tile_that_is_gone_is_left_off_the_rut_map_and_named(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    model = _model(tmp_path, 15.0)
+    _leg(model, back=False, leg_m=150.0)
+    store = model.grid.residency.store
+    store.flush()
+    files = sorted(store.session_dir.glob('t*.tile'))
+    assert files
+    files[0].unlink()  # e.g. a cleaner of the temporary folder
+    with pytest.raises(tile_store.TileStoreError, match='must stay in place'):
+        final_rut_columns(model)
+    unreadable: list = []
+    drawn = final_rut_columns(model, unreadable)
+    assert len(unreadable) == 1 and len(drawn['x_m']) > 0
+    gone = unreadable[0]
+    assert files[0].name == f't{gone[0]}_{gone[1]}.tile'
+    # The evaluator's outputs are all written, and the rut map's title says what it leaves off.
+    titles: list[str] = []
+    draw = plots.plot_eval_rut_map
+
+    def rut_map(*args: object, **kwargs: object) -> object:
+        titles.append(str(kwargs['title']))
+        return draw(*args, **kwargs)
+
+    monkeypatch.setattr(plots, 'plot_eval_rut_map', rut_map)
+    log = ResultLog(list(model.wheel_names))
+    for k in range(3):
+        result = model.step(DT_S, _states(model, 150.0 + k * SPEED_M_S * DT_S, back=False))
+        log.add_row(k * DT_S, result.time_s, result.wheel_table(), result.vehicle_row(),
+                    (150.0, 0.0, 0.0), False)
+    out = tmp_path / 'out'
+    out.mkdir()
+    files = write_outputs(out, log, summarize(log, duration_s=0.03, rate_hz=100.0), model)
+    assert {f.name for f in files} >= {'summary.json', 'wheels.csv', 'rut_map.png'}
+    assert titles == ['rut depth and vehicle path; 1 spilled tiles unreadable, not drawn']
+    model.close()
 
 
 def test_a_save_holds_the_spilled_tiles(tmp_path: Path) -> None:

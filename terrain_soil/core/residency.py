@@ -574,19 +574,28 @@ class Residency:
         yield from self.spilled_tiles(resident)
 
     def spilled_tiles(
-        self, resident: set[Key] | None = None
+        self, resident: set[Key] | None = None, *, unreadable: list[Key] | None = None
     ) -> Iterator[tuple[Key, dict[str, NDArray]]]:
         """
         Yield the spilled tiles only: (key, arrays), read one at a time, the grid unchanged.
 
         Copies, with the rests they missed, as :meth:`all_tiles` yields them; ``resident``
-        is the set of the grid's allocated keys when the caller has it already.
+        is the set of the grid's allocated keys when the caller has it already. With an
+        ``unreadable`` list, a tile whose file does not read back is appended to it and
+        skipped; without, its TileStoreError is raised.
         """
         if resident is None:
             resident = set(map(tuple, self.grid.allocated_keys()))
         for key in sorted(self.store.keys()):
             if key not in resident:
-                arrays = {k: np.array(a, copy=True) for k, a in self.store.get(key).items()}
+                try:
+                    stored = self.store.get(key)
+                except TileStoreError:
+                    if unreadable is None:
+                        raise
+                    unreadable.append(key)
+                    continue
+                arrays = {k: np.array(a, copy=True) for k, a in stored.items()}
                 epoch = self._epoch.get(key, len(self._gaps_s))
                 if epoch < len(self._gaps_s):
                     for gap_s in self._gaps_s[epoch:]:

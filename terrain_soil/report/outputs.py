@@ -62,7 +62,9 @@ def replace_atomically(path: str | Path, write: Callable[[Path], object]) -> Pat
     return path
 
 
-def final_rut_columns(model: TerrainModel) -> dict[str, NDArray]:
+def final_rut_columns(
+    model: TerrainModel, unreadable: list[tuple[int, int]] | None = None
+) -> dict[str, NDArray]:
     """
     Return the rutted soil columns at the end of a run, relaxed to the model time.
 
@@ -70,7 +72,9 @@ def final_rut_columns(model: TerrainModel) -> dict[str, NDArray]:
     ``x_m``, ``y_m`` and ``rut_depth_m`` are kept; the grid is read a few tiles at a
     time, so that reading it costs little beyond what is returned. The tiles a long
     drive spilled to disk (``grid.resident_radius_m``) are read back a few at a time
-    into a scratch grid, so the whole drive is drawn and the model's grid is unchanged.
+    into a scratch grid, so the whole drive is drawn and the model's grid is unchanged;
+    with an ``unreadable`` list, a spilled tile whose file does not read back (its folder
+    removed meanwhile) is appended to it and left out instead of raising.
     """
     grid = model.grid
     parts: dict[str, list[NDArray]] = {'x_m': [], 'y_m': [], 'rut_depth_m': []}
@@ -89,7 +93,7 @@ def final_rut_columns(model: TerrainModel) -> dict[str, NDArray]:
     residency = getattr(grid, 'residency', None)
     if residency is not None:
         scratch, batch = grid.empty_like(), []
-        for key, arrays in residency.spilled_tiles():
+        for key, arrays in residency.spilled_tiles(unreadable=unreadable):
             scratch.restore_tile(key, arrays)
             batch.append(key)
             if len(batch) == _RUT_TILES_PER_READ:
@@ -157,14 +161,17 @@ def write_outputs(
     text = json.dumps(summary, indent=2, sort_keys=False, allow_nan=False) + '\n'
     files.append(replace_atomically(out_dir / 'summary.json', lambda p: p.write_text(text)))
     terrain_map = None
+    unreadable: list[tuple[int, int]] = []
     if model is not None:
-        rut_columns = final_rut_columns(model)
+        rut_columns = final_rut_columns(model, unreadable)
         resolution_m = model.grid.resolution_m
         codes = model.grid.soil_codes
         terrain_map = None if codes is None else codes.terrain_map
     if rut_columns is not None and resolution_m is not None:
+        note = f'; {len(unreadable)} spilled tiles unreadable, not drawn' if unreadable else ''
         files += write_plots(
-            out_dir, log, rut_columns, resolution_m, title=title, terrain_map=terrain_map
+            out_dir, log, rut_columns, resolution_m, title=title, terrain_map=terrain_map,
+            rut_note=note,
         )
     return files
 
@@ -177,6 +184,7 @@ def write_plots(
     *,
     title: str = '',
     terrain_map: TerrainMap | None = None,
+    rut_note: str = '',
 ) -> list[Path]:
     """
     Draw sinkage.png, power.png, energy.png and rut_map.png into ``out_dir``.
@@ -198,6 +206,8 @@ def write_plots(
         Prefix of the figure titles (e.g. the bag name).
     terrain_map : TerrainMap, optional
         The run's terrain-code map: the rut map draws its code boundaries.
+    rut_note : str, default ""
+        Appended to the rut map's title (what it leaves out).
 
     Returns
     -------
@@ -238,7 +248,7 @@ def write_plots(
             resolution_m,
             a['x_m'],
             a['y_m'],
-            title=prefix + 'rut depth and vehicle path',
+            title=prefix + 'rut depth and vehicle path' + rut_note,
             terrain_map=terrain_map,
         ),
     }
