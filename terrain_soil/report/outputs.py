@@ -90,7 +90,7 @@ def final_rut_columns(
     slots = grid.resident_slots()
     for first in range(0, len(slots), _RUT_TILES_PER_READ):
         read(grid, slots[first:first + _RUT_TILES_PER_READ])
-    residency = getattr(grid, 'residency', None)
+    residency = grid.residency
     if residency is not None:
         scratch, batch = grid.empty_like(), []
         for key, arrays in residency.spilled_tiles(unreadable=unreadable):
