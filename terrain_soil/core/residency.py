@@ -434,11 +434,15 @@ class Residency:
             bucket.discard(key)
             if not bucket:
                 del self._buckets[self._bucket(key)]
+        self._apply_rests(arrays, epoch)
+        return arrays
+
+    def _apply_rests(self, arrays: dict[str, NDArray], epoch: int) -> None:
+        """Apply, in place and in order, the rests since ``epoch`` to a tile's last updates."""
         if epoch < len(self._gaps_s):
             last_update = arrays['state'][..., LAST_UPDATE]
             for gap_s in self._gaps_s[epoch:]:
                 last_update -= gap_s
-        return arrays
 
     def _bucket(self, key: Key) -> Key:
         return (key[0] // self._bucket_tiles, key[1] // self._bucket_tiles)
@@ -596,10 +600,7 @@ class Residency:
                     unreadable.append(key)
                     continue
                 arrays = {k: np.array(a, copy=True) for k, a in stored.items()}
-                epoch = self._epoch.get(key, len(self._gaps_s))
-                if epoch < len(self._gaps_s):
-                    for gap_s in self._gaps_s[epoch:]:
-                        arrays['state'][..., LAST_UPDATE] -= gap_s
+                self._apply_rests(arrays, self._epoch.get(key, len(self._gaps_s)))
                 yield key, arrays
 
     def restore_all(self) -> int:
