@@ -58,6 +58,7 @@ from std_msgs.msg import Float64MultiArray
 from terrain_soil.bridge.topics import load_topic_config
 from terrain_soil.core.params import TerrainParams
 from terrain_soil.core.results import WHEEL_FIELDS
+from terrain_soil.ros.diagnostics import period_error_p99_s
 
 REPO = Path(__file__).resolve().parents[1]
 NODE_EXECUTABLE = Path(sys.executable).parent / 'terrain_soil_node'
@@ -261,17 +262,13 @@ def run_one(
             periods = periods[periods > 0.0]
             result.period_p50_ms = 1e3 * float(np.percentile(periods, 50))
             result.period_p99_ms = 1e3 * float(np.percentile(periods, 99))
-            result.period_error_p99_ms = 1e3 * float(
-                np.percentile(np.abs(periods - 1.0 / rate_hz), 99)
-            )
+            result.period_error_p99_ms = 1e3 * period_error_p99_s(periods, 1.0 / rate_hz)
         else:
             received = np.diff([r for r, _, _, _ in bench.snapshots])
             if len(received) > 10:
                 result.period_p50_ms = 1e3 * float(np.percentile(received, 50))
                 result.period_p99_ms = 1e3 * float(np.percentile(received, 99))
-                result.period_error_p99_ms = 1e3 * float(
-                    np.percentile(np.abs(received - 1.0 / rate_hz), 99)
-                )
+                result.period_error_p99_ms = 1e3 * period_error_p99_s(received, 1.0 / rate_hz)
                 result.notes.append('period as received here (no model steps)')
         latencies = bench.latencies_s()
         if len(latencies):

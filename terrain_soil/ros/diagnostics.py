@@ -13,13 +13,14 @@ time base than the node clock (:func:`time_base_note`).
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 import math
 import threading
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 import numpy as np
+from numpy.typing import NDArray
 from std_msgs.msg import Header
 from terrain_soil.bridge.inputs import InputTracker
 from terrain_soil.bridge.loop import Tick, TickStatus
@@ -36,6 +37,7 @@ __all__ = [
     'diagnostic_array',
     'diagnostic_statuses',
     'input_status',
+    'period_error_p99_s',
     'time_base_note',
 ]
 
@@ -204,14 +206,14 @@ class LoopStats:
         }
 
 
-def period_error_p99_s(dt_s: list[float], period_s: float) -> float:
+def period_error_p99_s(dt_s: Sequence[float] | NDArray, period_s: float) -> float:
     """
     Return the 99th percentile of ``|dt - period|`` over the ticks' intervals ``dt_s``.
 
     The node clock's interval before each tick against the target period, as a
     simulator sees the loop's regularity; 0 without ticks [s].
     """
-    if not dt_s:
+    if len(dt_s) == 0:
         return 0.0
     return float(np.percentile(np.abs(np.asarray(dt_s) - period_s), 99))
 
